@@ -1,0 +1,47 @@
+//! `pglqmix`: the thin command-line front end. It parses raw arguments once (clap), turns them
+//! into the typed configurations of the library crates and dispatches; it holds no logic that a
+//! library test cannot reach. Each subcommand lives in its own file under `cmd/`.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Multi-UAV cooperative route planning in 3D voxel worlds with prior-guided MARL (PGL-QMIX),
+/// its baselines, and classical multi-agent planners.
+#[derive(Parser, Debug)]
+#[command(name = "pglqmix", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Evaluation suites: generate, export, inspect.
+    Suite(cmd::suite::SuiteArgs),
+    /// Solve a suite with a classical planner (independent A*, prioritised planning, CBS).
+    Plan(cmd::plan::PlanArgs),
+    /// Check a trajectory file against its suite and recompute its metrics.
+    Validate(cmd::validate::ValidateArgs),
+    /// Train a learner (PGL-QMIX by default, on 20³ with the paper's Table 1 defaults).
+    Train(cmd::train::TrainArgs),
+    /// Greedy evaluation of a checkpoint on a suite, writing trajectories.
+    Eval(cmd::eval::EvalArgs),
+    /// Tables and plots from run directories and trajectory files.
+    Report(cmd::report::ReportArgs),
+    /// Developer tools (e.g. dumping one training update for parity checks).
+    Debug(cmd::debug::DebugArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Suite(a) => cmd::suite::run(a),
+        Command::Plan(a) => cmd::plan::run(a),
+        Command::Validate(a) => cmd::validate::run(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Report(a) => cmd::report::run(a),
+        Command::Debug(a) => cmd::debug::run(a),
+    }
+}

@@ -1,0 +1,1 @@
+//! pgl-learn (see ARCHITECTURE.md).

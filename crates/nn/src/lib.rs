@@ -1,0 +1,1 @@
+//! pgl-nn (see ARCHITECTURE.md).

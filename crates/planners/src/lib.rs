@@ -1,0 +1,1 @@
+//! pgl-planners (see ARCHITECTURE.md).

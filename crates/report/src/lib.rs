@@ -1,0 +1,1 @@
+//! pgl-report (see ARCHITECTURE.md).
