@@ -1,1 +1,16 @@
-//! pgl-learn (see ARCHITECTURE.md).
+//! `pgl-learn`: the learners of pgl-qmix. It sits after the environment in the data flow
+//! world → env → **rollout → replay → learner → evaluation** → report: a typed training
+//! configuration with the paper's Table 1 defaults ([`config`]), the family of value-decomposition
+//! methods as one enum ([`algo`]), the episode replay buffer ([`replay`]), and the run directory
+//! with its metrics and summary ([`rundir`]).
+
+pub mod algo;
+pub mod config;
+pub mod error;
+pub mod replay;
+pub mod rundir;
+
+pub use algo::{AgentKind, Algo, AlgoSpec, MixerKind};
+pub use config::{ConfigError, TrainConfig};
+pub use error::LearnError;
+pub use replay::{Episode, EpisodeBatch, EpisodeShape, ReplayBuffer};

@@ -1,0 +1,301 @@
+//! The typed training configuration: every hyperparameter of a run, declared once with its
+//! default and where that default comes from. Experiment TOML files (`experiments/*.toml`) and
+//! command-line flags only override fields of this struct; nothing else holds a number that a
+//! run depends on. The resolved config is written into every run directory (`config.toml`).
+
+use crate::algo::Algo;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Errors from loading or validating a [`TrainConfig`].
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("invalid TOML in {origin}: {source}")]
+    Parse {
+        origin: String,
+        source: toml::de::Error,
+    },
+    #[error("invalid config value `{field}`: {reason}")]
+    Invalid { field: &'static str, reason: String },
+}
+
+/// Every knob of a training run. `TrainConfig::default()` is the paper's setup: PGL-QMIX on the
+/// 20³ grid with the Table 1 hyperparameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Which member of the family to train. Default: the paper's method.
+    pub algo: Algo,
+    /// Side of the cubic voxel grid (the paper evaluates 20, 30 and 40).
+    pub grid: usize,
+    /// Master seed of the run: network initialisation, exploration, replay sampling and the
+    /// training-map stream derive from it.
+    pub seed: u64,
+    /// Table 1: total training steps, counted in environment transitions (one per parallel
+    /// environment per step).
+    pub total_steps: u64,
+    /// Table 1: discount factor γ.
+    pub gamma: f32,
+    /// Table 1: replay buffer size, counted in whole episodes (the PyMARL convention).
+    pub buffer_episodes: usize,
+    /// Table 1: batch size, counted in whole episodes.
+    pub batch_episodes: usize,
+    /// ε-greedy start value (PyMARL default 1.0).
+    pub epsilon_start: f32,
+    /// Table 1: minimum exploration rate.
+    pub epsilon_min: f32,
+    /// Environment steps over which ε decays linearly from `epsilon_start` to `epsilon_min`
+    /// (not in the paper; PyMARL anneals over 50,000 steps).
+    pub epsilon_anneal_steps: u64,
+    /// Table 1: initial learning rate of Adam.
+    pub lr: f32,
+    /// Learning rate at `total_steps`, reached by linear decay from `lr` (the paper says only
+    /// "initial"; the decay is ours). Equal to `lr` for a constant rate.
+    pub lr_final: f32,
+    /// Global-norm gradient clip (PyMARL's `grad_norm_clip` 10).
+    pub grad_clip: f32,
+    /// Soft target update rate per learner update: θ⁻ ← τθ + (1−τ)θ⁻ (the paper says "soft
+    /// updates" without a rate).
+    pub tau: f32,
+    /// Environments stepped in parallel by the rollout, each with one network call per step for
+    /// all agents of all environments.
+    pub n_envs: usize,
+    /// Learner updates per collected episode (fractional values accumulate: 0.25 = one update
+    /// every four finished episodes).
+    pub updates_per_episode: f64,
+    /// The paper's protocol: evaluate every this many environment steps.
+    pub eval_interval: u64,
+    /// The paper's protocol: evaluation on this many fixed maps, greedy, all batched.
+    pub eval_count: usize,
+    /// Seed of the fixed evaluation suite (its stream is disjoint from the training maps).
+    pub eval_seed: u64,
+    /// Table 1: LSTM hidden units (the prior LSTM of the agent and the mixing LSTM).
+    pub lstm_hidden: usize,
+    /// Table 1: width of every fully connected layer.
+    pub fc_hidden: usize,
+    /// Hidden size of the GRU agent of QMIX and VDN (PyMARL `rnn_hidden_dim` 64).
+    pub gru_hidden: usize,
+    /// QMIX mixing embedding (PyMARL `mixing_embed_dim` 32).
+    pub qmix_embed: usize,
+    /// QMIX hypernetwork hidden width (PyMARL `hypernet_embed` 64, two layers).
+    pub hypernet_hidden: usize,
+    /// Save the `last` checkpoint every this many environment steps (and always at the end).
+    pub checkpoint_interval: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            algo: Algo::PglQmix,
+            grid: 20,
+            seed: 1,
+            total_steps: 150_000,
+            gamma: 0.99,
+            buffer_episodes: 10_000,
+            batch_episodes: 128,
+            epsilon_start: 1.0,
+            epsilon_min: 0.01,
+            epsilon_anneal_steps: 50_000,
+            lr: 5e-4,
+            lr_final: 5e-5,
+            grad_clip: 10.0,
+            tau: 0.01,
+            n_envs: 8,
+            updates_per_episode: 0.25,
+            eval_interval: 200,
+            eval_count: 128,
+            eval_seed: 0,
+            lstm_hidden: 128,
+            fc_hidden: 128,
+            gru_hidden: 64,
+            qmix_embed: 32,
+            hypernet_hidden: 64,
+            checkpoint_interval: 10_000,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Parses a TOML document that overrides fields of the defaults; unknown keys are errors.
+    /// `origin` names the source in error messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let cfg: TrainConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
+            origin: origin.to_string(),
+            source,
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads and validates a TOML experiment file.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The resolved config as TOML (what `config.toml` of a run directory holds).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("TrainConfig always serialises to TOML")
+    }
+
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn bad(field: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
+            Err(ConfigError::Invalid {
+                field,
+                reason: reason.into(),
+            })
+        }
+        if self.grid < 4 {
+            return bad("grid", format!("{} is too small (at least 4)", self.grid));
+        }
+        if self.total_steps == 0 {
+            return bad("total_steps", "must be positive");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", format!("{} is outside [0, 1]", self.gamma));
+        }
+        if self.batch_episodes == 0 || self.buffer_episodes < self.batch_episodes {
+            return bad(
+                "batch_episodes",
+                format!(
+                    "{} must be positive and at most buffer_episodes ({})",
+                    self.batch_episodes, self.buffer_episodes
+                ),
+            );
+        }
+        let unit = 0.0..=1.0;
+        if !unit.contains(&self.epsilon_start)
+            || !unit.contains(&self.epsilon_min)
+            || self.epsilon_min > self.epsilon_start
+        {
+            return bad(
+                "epsilon_min",
+                "need 0 <= epsilon_min <= epsilon_start <= 1".to_string(),
+            );
+        }
+        if !(self.lr > 0.0 && self.lr_final > 0.0 && self.lr_final <= self.lr) {
+            return bad("lr_final", "need 0 < lr_final <= lr");
+        }
+        if self.grad_clip.is_nan() || self.grad_clip <= 0.0 {
+            return bad("grad_clip", "must be positive");
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return bad("tau", format!("{} is outside (0, 1]", self.tau));
+        }
+        if self.n_envs == 0 {
+            return bad("n_envs", "must be positive");
+        }
+        if !(self.updates_per_episode >= 0.0 && self.updates_per_episode.is_finite()) {
+            return bad("updates_per_episode", "must be a finite number >= 0");
+        }
+        if self.eval_interval == 0 || self.eval_count == 0 {
+            return bad(
+                "eval_interval",
+                "eval_interval and eval_count must be positive",
+            );
+        }
+        for (field, v) in [
+            ("lstm_hidden", self.lstm_hidden),
+            ("fc_hidden", self.fc_hidden),
+            ("gru_hidden", self.gru_hidden),
+            ("qmix_embed", self.qmix_embed),
+            ("hypernet_hidden", self.hypernet_hidden),
+        ] {
+            if v == 0 {
+                return bad(field, "must be positive");
+            }
+        }
+        if self.checkpoint_interval == 0 {
+            return bad("checkpoint_interval", "must be positive");
+        }
+        Ok(())
+    }
+
+    /// ε at `env_steps` environment transitions: linear from `epsilon_start` to `epsilon_min`
+    /// over `epsilon_anneal_steps`, then constant.
+    pub fn epsilon_at(&self, env_steps: u64) -> f32 {
+        if env_steps >= self.epsilon_anneal_steps {
+            return self.epsilon_min;
+        }
+        let frac = env_steps as f32 / self.epsilon_anneal_steps as f32;
+        self.epsilon_start + (self.epsilon_min - self.epsilon_start) * frac
+    }
+
+    /// Learning rate at `env_steps`: linear from `lr` to `lr_final` over `total_steps`.
+    pub fn lr_at(&self, env_steps: u64) -> f32 {
+        let frac = (env_steps as f64 / self.total_steps as f64).min(1.0) as f32;
+        self.lr + (self.lr_final - self.lr) * frac
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pins the paper's Table 1 (and the protocol of its evaluation section).
+    #[test]
+    fn defaults_are_table_1() {
+        let c = TrainConfig::default();
+        assert_eq!(c.algo, Algo::PglQmix);
+        assert_eq!(c.grid, 20);
+        assert_eq!(c.gamma, 0.99);
+        assert_eq!(c.buffer_episodes, 10_000);
+        assert_eq!(c.batch_episodes, 128);
+        assert_eq!(c.total_steps, 150_000);
+        assert_eq!(c.epsilon_min, 0.01);
+        assert_eq!(c.lr, 5e-4);
+        assert_eq!(c.lstm_hidden, 128);
+        assert_eq!(c.fc_hidden, 128);
+        assert_eq!(c.eval_interval, 200);
+        assert_eq!(c.eval_count, 128);
+        assert_eq!(c.grad_clip, 10.0);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn toml_overrides_only_named_fields_and_round_trips() {
+        let c =
+            TrainConfig::from_toml_str("algo = \"qmix\"\ngrid = 30\ntau = 0.05\n", "test").unwrap();
+        assert_eq!(c.algo, Algo::Qmix);
+        assert_eq!(c.grid, 30);
+        assert_eq!(c.tau, 0.05);
+        assert_eq!(c.batch_episodes, 128);
+        let back = TrainConfig::from_toml_str(&c.to_toml(), "round trip").unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_clear_errors() {
+        let e = TrainConfig::from_toml_str("gama = 0.9\n", "x.toml").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("x.toml") && msg.contains("gama"), "{msg}");
+        let e = TrainConfig::from_toml_str("gamma = 1.5\n", "x.toml").unwrap_err();
+        assert!(
+            matches!(e, ConfigError::Invalid { field: "gamma", .. }),
+            "{e}"
+        );
+        let e = TrainConfig::from_toml_str("algo = \"mappo\"\n", "x.toml").unwrap_err();
+        assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
+    }
+
+    #[test]
+    fn schedules_are_linear_and_clamped() {
+        let c = TrainConfig::default();
+        assert_eq!(c.epsilon_at(0), 1.0);
+        assert!((c.epsilon_at(25_000) - 0.505).abs() < 1e-6);
+        assert_eq!(c.epsilon_at(50_000), 0.01);
+        assert_eq!(c.epsilon_at(1_000_000), 0.01);
+        assert_eq!(c.lr_at(0), 5e-4);
+        assert!((c.lr_at(150_000) - 5e-5).abs() < 1e-9);
+        assert!((c.lr_at(300_000) - 5e-5).abs() < 1e-9);
+    }
+}
