@@ -1,1 +1,21 @@
-//! pgl-report (see ARCHITECTURE.md).
+//! `pgl-report`: the last stage of the data flow (world → env → rollout → replay → learner →
+//! evaluation → **report**). It turns what the other crates export — a run's `metrics.csv` and
+//! `summary.json`, trajectory files from the learners' evaluation and from the classical
+//! planners, and the suite they were run on — into the paper's numbers: the curve metrics of
+//! Tables 2 and 3, the path and safety metrics of Table 4 on cubic-B-spline-smoothed routes,
+//! the optimality gap against CBS, Markdown/CSV tables and hand-written SVG plots.
+//!
+//! Everything is re-derivable from the exported files alone; every formula is stated in the
+//! module that computes it and in docs/REPORT.md.
+
+pub mod bspline;
+pub mod curve;
+pub mod error;
+pub mod io;
+pub mod metrics_csv;
+pub mod stats;
+
+pub use curve::{curve_metrics, CurveMetrics, CurveSpec};
+pub use error::{ReportError, Result};
+pub use metrics_csv::{Curve, MetricsTable};
+pub use stats::MeanStd;
