@@ -1,1 +1,20 @@
-//! pgl-planners (see ARCHITECTURE.md).
+//! `pgl-planners`: classical multi-UAV planners on the environment's voxel grids and collision
+//! rules — independent A* (the paper's prior, collisions ignored), space-time A* with
+//! reservations, prioritised planning, conflict-based search (CBS) — plus a brute-force
+//! joint-state search that certifies CBS on tiny maps, and the trajectory validator that every
+//! planner and learner's output goes through.
+//!
+//! Data flow: `pgl_env` suite instance → [`Problem`] (flat graph + exact goal distances) →
+//! planner → [`PlanOutcome`] (paths + MAPF statistics) → trajectory file → validator → report.
+//! See `docs/PLANNERS.md` for the algorithms, the cost convention and measured speed.
+
+pub mod constraints;
+pub mod error;
+pub mod graph;
+mod hash;
+pub mod problem;
+pub mod st_astar;
+
+pub use error::PlanError;
+pub use graph::{Cell, GoalDistances, Graph};
+pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS};

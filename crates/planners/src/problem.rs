@@ -1,0 +1,274 @@
+//! The multi-UAV path-finding problem as the planners see it, and the shape of their answers.
+//!
+//! A [`Problem`] is one instance of a suite (grid, starts, targets) turned into search form: the
+//! flat free-space [`Graph`], one exact [`GoalDistances`] table per UAV, and the step limit. It
+//! is validated once here, so the planners never panic on bad input.
+//!
+//! **Cost convention** (MAPF "sum of costs"). Time is discrete, `t = 0, 1, …`; every UAV moves
+//! or stays each step. As in the environment, a UAV that reaches its target is *finished*: it
+//! stays there for the rest of the episode and still occupies that voxel. A UAV's cost is its
+//! arrival time `c_i` at its target (moves plus the waits before arrival); its path is stored
+//! as the `c_i + 1` positions `p_i(0) = start, …, p_i(c_i) = target`, and `p_i(t) = target`
+//! for every later `t`. So `cost = path.len() - 1`, which is also the index of the last entry
+//! of that UAV's path in the trajectory file. `soc = Σ c_i`, `makespan = max c_i`, and
+//! `soc_lb = Σ` (independent shortest-path length), a lower bound on every planner's `soc`.
+
+use pgl_env::{Grid, Pos};
+use serde::{Deserialize, Serialize};
+
+use crate::error::PlanError;
+use crate::graph::{Cell, GoalDistances, Graph, NONE};
+
+/// The episode step limit of the environment (issue 2: episodes end after 200 steps); no
+/// planned path may need more.
+pub const DEFAULT_MAX_STEPS: u32 = 200;
+
+/// One validated multi-UAV problem in search form.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    graph: Graph,
+    starts: Vec<Cell>,
+    targets: Vec<Cell>,
+    h: Vec<GoalDistances>,
+    max_steps: u32,
+}
+
+impl Problem {
+    /// Validates `starts`/`targets` on `grid` (same count, inside, free, pairwise distinct,
+    /// every target reachable within `max_steps`) and precomputes the search tables.
+    pub fn new(
+        grid: &Grid,
+        starts: &[Pos],
+        targets: &[Pos],
+        max_steps: u32,
+    ) -> Result<Self, PlanError> {
+        if starts.len() != targets.len() {
+            return Err(PlanError::AgentCount {
+                starts: starts.len(),
+                targets: targets.len(),
+            });
+        }
+        let graph = Graph::new(grid);
+        let cells = |ps: &[Pos], what: &'static str| -> Result<Vec<Cell>, PlanError> {
+            let mut out = Vec::with_capacity(ps.len());
+            for (agent, &pos) in ps.iter().enumerate() {
+                let c = graph
+                    .cell(pos)
+                    .ok_or(PlanError::OutOfBounds { agent, what, pos })?;
+                if !graph.is_free(c) {
+                    return Err(PlanError::Blocked { agent, what, pos });
+                }
+                if let Some(a) = out.iter().position(|&o| o == c) {
+                    return Err(PlanError::Shared {
+                        a,
+                        b: agent,
+                        what,
+                        pos,
+                    });
+                }
+                out.push(c);
+            }
+            Ok(out)
+        };
+        let start_cells = cells(starts, "start")?;
+        let target_cells = cells(targets, "target")?;
+        let mut h = Vec::with_capacity(targets.len());
+        for (agent, (&s, &t)) in start_cells.iter().zip(&target_cells).enumerate() {
+            let d = GoalDistances::new(&graph, t);
+            let needed = d.get(s);
+            if needed == NONE {
+                return Err(PlanError::Unreachable {
+                    agent,
+                    start: starts[agent],
+                    target: targets[agent],
+                });
+            }
+            if needed > max_steps {
+                return Err(PlanError::TooFar {
+                    agent,
+                    target: targets[agent],
+                    needed,
+                    limit: max_steps,
+                });
+            }
+            h.push(d);
+        }
+        Ok(Self {
+            graph,
+            starts: start_cells,
+            targets: target_cells,
+            h,
+            max_steps,
+        })
+    }
+
+    /// Number of UAVs.
+    pub fn agents(&self) -> usize {
+        self.starts.len()
+    }
+
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    pub fn start(&self, agent: usize) -> Cell {
+        self.starts[agent]
+    }
+
+    pub fn target(&self, agent: usize) -> Cell {
+        self.targets[agent]
+    }
+
+    /// The exact goal-distance table of `agent` (its perfect single-UAV heuristic).
+    pub fn h(&self, agent: usize) -> &GoalDistances {
+        &self.h[agent]
+    }
+
+    /// The last time step a path may reach (the episode step limit).
+    pub fn max_steps(&self) -> u32 {
+        self.max_steps
+    }
+
+    /// `soc_lb`: the sum of the UAVs' independent shortest-path lengths.
+    pub fn soc_lb(&self) -> u64 {
+        (0..self.agents())
+            .map(|a| self.h[a].get(self.starts[a]) as u64)
+            .sum()
+    }
+
+    /// Converts cell paths to positions.
+    pub fn to_positions(&self, paths: &[Vec<Cell>]) -> Vec<Vec<Pos>> {
+        paths
+            .iter()
+            .map(|p| p.iter().map(|&c| self.graph.pos(c)).collect())
+            .collect()
+    }
+}
+
+/// Which planner produced a result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Independent A*: each UAV alone, collisions ignored.
+    Astar,
+    /// Prioritised planning with space-time A*.
+    Pp,
+    /// Conflict-based search.
+    Cbs,
+    /// Brute-force joint-state search (tests only; tiny maps).
+    Joint,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Astar => "astar",
+            Algo::Pp => "pp",
+            Algo::Cbs => "cbs",
+            Algo::Joint => "joint",
+        }
+    }
+}
+
+/// How a planner's run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Collision-free paths found; `optimal` says whether their `soc` is proven minimal.
+    Solved,
+    /// Paths found but they collide (independent A* only).
+    Collides,
+    /// The node or time budget ran out before a solution was proven (CBS); `lower_bound` holds
+    /// the best bound proven so far.
+    BudgetExhausted,
+    /// The planner gave up without a budget reason (e.g. prioritised planning found no
+    /// collision-free order within its restarts).
+    Failed,
+}
+
+/// MAPF-style statistics of one planner run on one instance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanStats {
+    pub algo: Algo,
+    pub status: Status,
+    /// Whether `soc` is proven optimal.
+    pub optimal: bool,
+    /// Sum of arrival times (present when paths were produced).
+    pub soc: Option<u64>,
+    /// Sum of independent shortest-path lengths.
+    pub soc_lb: u64,
+    /// Best proven lower bound on the optimal collision-free `soc` (≥ `soc_lb`; equal to `soc`
+    /// when optimal).
+    pub lower_bound: u64,
+    /// Latest arrival time (present when paths were produced).
+    pub makespan: Option<u64>,
+    /// Wall-clock seconds of the run, tables included.
+    pub comp_time: f64,
+    /// Low-level (single-UAV) search expansions.
+    pub low_level_expanded: u64,
+    /// High-level nodes generated (CBS), restarts tried (PP), 0 otherwise.
+    pub high_level_generated: u64,
+    /// Pairs of UAVs whose paths collide (only non-zero for `Collides`).
+    pub colliding_pairs: usize,
+}
+
+/// A planner's answer: paths (per UAV, positions at `t = 0..=c_i`) and statistics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanOutcome {
+    pub paths: Option<Vec<Vec<Pos>>>,
+    pub stats: PlanStats,
+}
+
+/// Sum of costs and makespan of cell paths (cost = `len - 1`).
+pub fn soc_makespan<T>(paths: &[Vec<T>]) -> (u64, u64) {
+    let costs = paths.iter().map(|p| p.len().saturating_sub(1) as u64);
+    (costs.clone().sum(), costs.max().unwrap_or(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pgl_env::Dims;
+
+    #[test]
+    fn rejects_bad_problems() {
+        let mut g = Grid::empty(Dims::cube(3));
+        g.set_blocked(Pos::new(1, 1, 1), true);
+        let p = |x, y, z| Pos::new(x, y, z);
+        let e = Problem::new(&g, &[p(0, 0, 0)], &[], 200).unwrap_err();
+        assert!(matches!(e, PlanError::AgentCount { .. }));
+        let e = Problem::new(&g, &[p(3, 0, 0)], &[p(0, 0, 0)], 200).unwrap_err();
+        assert!(matches!(e, PlanError::OutOfBounds { agent: 0, .. }));
+        let e = Problem::new(&g, &[p(0, 0, 0)], &[p(1, 1, 1)], 200).unwrap_err();
+        assert!(matches!(e, PlanError::Blocked { what: "target", .. }));
+        let e = Problem::new(
+            &g,
+            &[p(0, 0, 0), p(0, 0, 0)],
+            &[p(2, 2, 2), p(2, 2, 1)],
+            200,
+        )
+        .unwrap_err();
+        assert!(matches!(e, PlanError::Shared { a: 0, b: 1, .. }));
+        let e = Problem::new(&g, &[p(0, 0, 0)], &[p(2, 2, 2)], 3).unwrap_err();
+        assert!(matches!(e, PlanError::TooFar { needed: 6, .. }));
+        // Enclose the corner voxel: unreachable.
+        g.set_blocked(p(1, 0, 0), true);
+        g.set_blocked(p(0, 1, 0), true);
+        g.set_blocked(p(0, 0, 1), true);
+        let e = Problem::new(&g, &[p(0, 0, 0)], &[p(2, 2, 2)], 200).unwrap_err();
+        assert!(matches!(e, PlanError::Unreachable { agent: 0, .. }));
+    }
+
+    #[test]
+    fn lower_bound_is_sum_of_distances() {
+        let g = Grid::empty(Dims::cube(4));
+        let pr = Problem::new(
+            &g,
+            &[Pos::new(0, 0, 0), Pos::new(3, 3, 3)],
+            &[Pos::new(3, 0, 0), Pos::new(3, 3, 0)],
+            200,
+        )
+        .unwrap();
+        assert_eq!(pr.soc_lb(), 6);
+    }
+}
