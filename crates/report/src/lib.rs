@@ -9,11 +9,14 @@
 //! module that computes it and in docs/REPORT.md.
 
 pub mod bspline;
+pub mod clearance;
 pub mod curve;
 pub mod error;
 pub mod io;
 pub mod metrics_csv;
+pub mod paths;
 pub mod stats;
+pub mod tables;
 
 pub use curve::{curve_metrics, CurveMetrics, CurveSpec};
 pub use error::{ReportError, Result};
