@@ -20,7 +20,7 @@ pub enum LearnError {
     #[error("environment error: {0}")]
     Env(String),
     #[error("network error: {0}")]
-    Nn(String),
+    Nn(#[from] pgl_nn::NnError),
 }
 
 impl LearnError {

@@ -4,9 +4,13 @@
 //! methods as one enum ([`algo`]), the episode replay buffer ([`replay`]), and the run directory
 //! with its metrics and summary ([`rundir`]).
 
+pub mod agent;
 pub mod algo;
 pub mod config;
 pub mod error;
+pub mod ff;
+pub mod mixers;
+pub mod q_learner;
 pub mod replay;
 pub mod rundir;
 

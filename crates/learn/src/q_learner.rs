@@ -1,0 +1,282 @@
+//! The one Q-learner of the value-decomposition family: it takes a batch of padded episodes from
+//! the replay buffer and makes one gradient step on the online network (agent + mixer in one
+//! parameter store), then soft-updates the target network. PGL-QMIX, its ablations, QMIX and VDN
+//! differ only in the agent body and the mixer they hand in; this file does not know which.
+//!
+//! The update, for a batch of `B` episodes padded to `T` transitions (`M = B·N` agent rows):
+//!
+//! ```text
+//! Q, h   = agent(obs[0..=T])            online,  [T+1, M, 7], [T+1, M, H]
+//! Q', h' = agent'(obs[0..=T])           target
+//! q_t    = Q[t, a_t]                    chosen utilities,           t < T
+//! a*     = argmax_{avail} Q[t+1]        double-Q: online net selects
+//! q'_t+1 = Q'[t+1, a*]                  target net evaluates
+//! Q_tot  = mixer(q, h, s)[t]            Q'_tot = mixer'(q', h', s)[t+1]
+//! Y_t    = r_t + γ · (1 − terminal_t) · Q'_tot,t+1
+//! L      = Σ_t mask_t (Q_tot,t − Y_t)² / Σ mask
+//! ```
+//!
+//! followed by global-norm clipping, Adam, and `θ⁻ ← τθ + (1−τ)θ⁻`. Sequences are unrolled from
+//! each episode's start with zero recurrent state; padded steps carry mask 0.
+
+use pgl_nn::heads::{td_loss, TdLoss};
+use pgl_nn::optim::{Adam, AdamConfig};
+use pgl_nn::ParamStore;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::agent::{AgentCache, AgentDims, AgentNet, AgentState};
+use crate::algo::{AgentKind, AlgoSpec};
+use crate::config::TrainConfig;
+use crate::error::LearnError;
+use crate::mixers::{self, MixInput, Mixer, MixerDims, MixerWidths};
+use crate::replay::{EpisodeBatch, N_ACTIONS};
+
+/// Sizes of the problem the networks are built for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NetDims {
+    pub n_agents: usize,
+    pub obs_dim: usize,
+    pub state_dim: usize,
+}
+
+/// The online or target network: the agent and the mixer with their layer structure. The
+/// parameters live apart, in a [`ParamStore`], so one structure drives both stores.
+#[derive(Debug)]
+pub struct Network {
+    pub agent: AgentNet,
+    pub mixer: Box<dyn Mixer>,
+}
+
+impl Network {
+    /// Builds the network of `spec` and registers its parameters (`agent.*`, `mixer.*`) in a
+    /// fresh store initialised from `seed`.
+    pub fn build(
+        spec: AlgoSpec,
+        dims: NetDims,
+        cfg: &TrainConfig,
+        seed: u64,
+    ) -> Result<(Self, ParamStore), LearnError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut ps = ParamStore::new();
+        let rnn = match spec.agent {
+            AgentKind::Gru => cfg.gru_hidden,
+            AgentKind::Lstm | AgentKind::Feedforward => cfg.lstm_hidden,
+        };
+        let fc = match spec.agent {
+            // PyMARL's RNN agent uses one width for its FC and GRU layers.
+            AgentKind::Gru => cfg.gru_hidden,
+            _ => cfg.fc_hidden,
+        };
+        let ad = AgentDims {
+            obs_dim: dims.obs_dim,
+            fc,
+            rnn,
+        };
+        let agent = AgentNet::new(spec.agent, ad, &mut ps, &mut rng)?;
+        let md = MixerDims {
+            n_agents: dims.n_agents,
+            hidden_dim: agent.hidden_dim(),
+            state_dim: dims.state_dim,
+        };
+        let mw = MixerWidths {
+            mix_hidden: cfg.lstm_hidden,
+            qmix_embed: cfg.qmix_embed,
+            hypernet_hidden: cfg.hypernet_hidden,
+        };
+        let mixer = mixers::build(spec.mixer, md, mw, &mut ps, &mut rng)?;
+        Ok((Self { agent, mixer }, ps))
+    }
+}
+
+/// Diagnostics of one update.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpdateStats {
+    pub loss: f32,
+    /// Global gradient norm before clipping.
+    pub grad_norm: f32,
+    /// Mean of the chosen Q_tot over real transitions.
+    pub q_tot_mean: f32,
+    /// Mean TD target over real transitions.
+    pub target_mean: f32,
+}
+
+/// Online and target networks, their parameters, and the optimiser.
+#[derive(Debug)]
+pub struct QLearner {
+    pub dims: NetDims,
+    pub online: Network,
+    pub target_net: Network,
+    pub params: ParamStore,
+    pub target: ParamStore,
+    pub opt: Adam,
+    pub updates: u64,
+    gamma: f32,
+    tau: f32,
+    grad_clip: f32,
+    cache: AgentCache,
+    target_cache: AgentCache,
+}
+
+impl QLearner {
+    /// Online and target networks start identical (same seed, same layout).
+    pub fn new(
+        spec: AlgoSpec,
+        dims: NetDims,
+        cfg: &TrainConfig,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
+        let (online, params) = Network::build(spec, dims, cfg, seed)?;
+        let (target_net, target) = Network::build(spec, dims, cfg, seed)?;
+        let opt = Adam::new(
+            &params,
+            AdamConfig {
+                lr: cfg.lr,
+                ..AdamConfig::default()
+            },
+        )?;
+        Ok(Self {
+            dims,
+            online,
+            target_net,
+            params,
+            target,
+            opt,
+            updates: 0,
+            gamma: cfg.gamma,
+            tau: cfg.tau,
+            grad_clip: cfg.grad_clip,
+            cache: AgentCache::default(),
+            target_cache: AgentCache::default(),
+        })
+    }
+
+    /// A zero acting state for `rows` agent rows.
+    pub fn initial_state(&self, rows: usize) -> AgentState {
+        self.online.agent.initial_state(rows)
+    }
+
+    /// Acting: `obs [M, obs_dim]` → `Q [M, 7]` with the online network, advancing `state`.
+    pub fn act_q(
+        &self,
+        obs: &[f32],
+        state: &mut AgentState,
+        scratch: &mut Vec<f32>,
+    ) -> Result<Vec<f32>, LearnError> {
+        self.online.agent.step(&self.params, obs, state, scratch)
+    }
+
+    /// One gradient step on `batch` with learning rate `lr`.
+    pub fn update(&mut self, batch: &EpisodeBatch, lr: f32) -> Result<UpdateStats, LearnError> {
+        let s = batch.shape;
+        if s.n_agents != self.dims.n_agents
+            || s.obs_dim != self.dims.obs_dim
+            || s.state_dim != self.dims.state_dim
+        {
+            return Err(LearnError::Shape(format!(
+                "batch {s:?} for network {:?}",
+                self.dims
+            )));
+        }
+        let (t, b, n) = (batch.t_max, batch.batch, s.n_agents);
+        let m = b * n;
+        let a = N_ACTIONS;
+        let t1 = t + 1;
+        let out =
+            self.online
+                .agent
+                .forward_seq(&self.params, t1, m, &batch.obs, &mut self.cache)?;
+        let tout = self.target_net.agent.forward_seq(
+            &self.target,
+            t1,
+            m,
+            &batch.obs,
+            &mut self.target_cache,
+        )?;
+        let h = self.online.agent.hidden_dim();
+
+        // Chosen utilities q_t [T, B, N] and double-Q target utilities q'_{t+1} [T+1, B, N].
+        let mut q_taken = vec![0.0; t * m];
+        let mut q_next = vec![0.0; t1 * m];
+        for step in 0..t {
+            for r in 0..m {
+                let act = batch.actions[step * m + r] as usize;
+                q_taken[step * m + r] = out.q[(step * m + r) * a + act];
+                let row = (step + 1) * m + r;
+                let av = &batch.avail[row * a..(row + 1) * a];
+                let qo = &out.q[row * a..(row + 1) * a];
+                let mut best = usize::MAX;
+                for k in 0..a {
+                    if av[k] != 0 && (best == usize::MAX || qo[k] > qo[best]) {
+                        best = k;
+                    }
+                }
+                // A row with no available action (never produced by the env) bootstraps from 0.
+                q_next[row] = if best == usize::MAX {
+                    0.0
+                } else {
+                    tout.q[row * a + best]
+                };
+            }
+        }
+        let sd = s.state_dim;
+        let q_tot = self.online.mixer.forward(
+            &self.params,
+            &MixInput {
+                t,
+                b,
+                q: &q_taken,
+                hidden: &out.hidden[..t * m * h],
+                state: &batch.state[..t * b * sd],
+            },
+            true,
+        )?;
+        let tq_tot = self.target_net.mixer.forward(
+            &self.target,
+            &MixInput {
+                t: t1,
+                b,
+                q: &q_next,
+                hidden: &tout.hidden,
+                state: &batch.state,
+            },
+            false,
+        )?;
+        let y: Vec<f32> = (0..t * b)
+            .map(|k| batch.reward[k] + self.gamma * batch.not_done[k] * tq_tot[b + k])
+            .collect();
+        let mut dq_tot = vec![0.0; t * b];
+        let loss = td_loss(TdLoss::Mse, &q_tot, &y, &batch.mask, Some(&mut dq_tot))?;
+
+        self.params.zero_grad();
+        let g = self.online.mixer.backward(&mut self.params, &dq_tot)?;
+        let mut dq_all = vec![0.0; t1 * m * a];
+        for k in 0..t * m {
+            dq_all[k * a + batch.actions[k] as usize] = g.dq[k];
+        }
+        let dh_all = g.dhidden.map(|dh| {
+            let mut full = vec![0.0; t1 * m * h];
+            full[..dh.len()].copy_from_slice(&dh);
+            full
+        });
+        self.online.agent.backward_seq(
+            &mut self.params,
+            &mut self.cache,
+            &dq_all,
+            dh_all.as_deref(),
+        )?;
+        let grad_norm = self.params.clip_grad_norm(self.grad_clip)?;
+        self.opt.step_with_lr(&mut self.params, lr)?;
+        self.target.soft_update_from(&self.params, self.tau)?;
+        self.updates += 1;
+
+        let msum: f32 = batch.mask.iter().sum::<f32>().max(1.0);
+        let mean = |v: &[f32]| v.iter().zip(&batch.mask).map(|(x, m)| x * m).sum::<f32>() / msum;
+        Ok(UpdateStats {
+            loss,
+            grad_norm,
+            q_tot_mean: mean(&q_tot),
+            target_mean: mean(&y),
+        })
+    }
+}
