@@ -8,13 +8,22 @@
 //! planner → [`PlanOutcome`] (paths + MAPF statistics) → trajectory file → validator → report.
 //! See `docs/PLANNERS.md` for the algorithms, the cost convention and measured speed.
 
+pub mod cbs;
+pub mod conflicts;
 pub mod constraints;
 pub mod error;
 pub mod graph;
 mod hash;
+pub mod independent;
+pub mod joint;
+pub mod mdd;
+pub mod prioritized;
 pub mod problem;
 pub mod st_astar;
 
+pub use cbs::{plan_cbs, CbsConfig};
 pub use error::PlanError;
 pub use graph::{Cell, GoalDistances, Graph};
-pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS};
+pub use independent::plan_independent;
+pub use prioritized::{plan_prioritized, PpConfig, PriorityOrder};
+pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS, D_MIN};

@@ -19,6 +19,11 @@ use serde::{Deserialize, Serialize};
 use crate::error::PlanError;
 use crate::graph::{Cell, GoalDistances, Graph, NONE};
 
+/// The minimum safety distance the planners plan for: the paper's `d_min = 1` voxel, under
+/// which "closer than `d_min`" means "in the same voxel". The space-time reservations of
+/// prioritised planning and CBS's vertex constraints are exact for this value only.
+pub const D_MIN: f32 = 1.0;
+
 /// The episode step limit of the environment (issue 2: episodes end after 200 steps); no
 /// planned path may need more.
 pub const DEFAULT_MAX_STEPS: u32 = 200;
@@ -26,6 +31,7 @@ pub const DEFAULT_MAX_STEPS: u32 = 200;
 /// One validated multi-UAV problem in search form.
 #[derive(Clone, Debug)]
 pub struct Problem {
+    grid: Grid,
     graph: Graph,
     starts: Vec<Cell>,
     targets: Vec<Cell>,
@@ -94,6 +100,7 @@ impl Problem {
             h.push(d);
         }
         Ok(Self {
+            grid: grid.clone(),
             graph,
             starts: start_cells,
             targets: target_cells,
@@ -105,6 +112,11 @@ impl Problem {
     /// Number of UAVs.
     pub fn agents(&self) -> usize {
         self.starts.len()
+    }
+
+    /// The voxel grid (for the environment's collision rules).
+    pub fn grid(&self) -> &Grid {
+        &self.grid
     }
 
     pub fn graph(&self) -> &Graph {
