@@ -1,1 +1,34 @@
-//! pgl-nn (see ARCHITECTURE.md).
+//! `pgl-nn`: a small neural-network core for recurrent multi-agent RL on CPU, in the spirit of
+//! llm.c — every layer's forward and backward written out in plain Rust, checked against finite
+//! differences and PyTorch. It sits between the replay buffer and the learner in the data flow
+//! (see ARCHITECTURE.md): the learner (`pgl-learn`) builds its agent networks and mixers from these
+//! layers, runs forward/backward on padded episode batches `[T, B, F]`, and steps Adam. It knows
+//! nothing of UAVs.
+//!
+//! Pieces: [`ParamStore`] (named parameters + gradients, target updates, clipping),
+//! [`Linear`], [`Activation`], [`Lstm`] and [`Gru`] unrolled over time, [`heads`] (gather, masked
+//! max, TD losses), [`Adam`] and [`LrSchedule`],
+//! [`io`] (safetensors), [`gradcheck`].
+//! Conventions: row-major `f32`, time-major sequences, PyTorch weight layouts; see docs/NN.md.
+
+pub mod activation;
+pub mod error;
+pub mod gemm;
+pub mod gradcheck;
+pub mod gru;
+pub mod heads;
+pub mod io;
+pub mod kernels;
+pub mod linear;
+pub mod lstm;
+pub mod optim;
+pub mod params;
+
+pub use activation::Activation;
+pub use error::{NnError, Result};
+pub use gru::{Gru, GruCache};
+pub use heads::TdLoss;
+pub use linear::Linear;
+pub use lstm::{Lstm, LstmCache};
+pub use optim::{Adam, AdamConfig, LrSchedule};
+pub use params::{Init, ParamId, ParamStore};

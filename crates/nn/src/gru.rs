@@ -1,0 +1,403 @@
+//! The GRU cell (an alternative agent recurrence; PyMARL's default RNN agent is a GRU), unrolled
+//! over T timesteps with explicit forward and backward. PyTorch `nn.GRUCell` layout and
+//! semantics: `weight_ih [3H, in]`, `weight_hh [3H, H]`, `bias_ih`, `bias_hh [3H]`, gate order
+//! r, z, n:
+//!
+//! ```text
+//! r = σ(x·W_irᵀ + b_ir + h·W_hrᵀ + b_hr),   z = σ(x·W_izᵀ + b_iz + h·W_hzᵀ + b_hz)
+//! n = tanh(x·W_inᵀ + b_in + r ⊙ (h·W_hnᵀ + b_hn)),   h' = (1 − z) ⊙ n + z ⊙ h
+//! ```
+//!
+//! As for the LSTM, the input projection of all steps is one GEMM, only `[B, H] × [H, 3H]` runs
+//! per step, weight gradients are two GEMMs over all steps, and a `state_mask [T, B]` multiplies
+//! the state entering each step. [`Gru::step`] is the inference path.
+
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{check_len, Result};
+use crate::gemm::{sgemm, Trans};
+use crate::kernels::{sigmoid_approx, tanh_approx};
+use crate::linear::add_column_sums;
+use crate::lstm::apply_row_mask;
+use crate::params::{Init, ParamId, ParamStore};
+
+/// A GRU cell; parameters live in a [`ParamStore`].
+#[derive(Clone, Debug)]
+pub struct Gru {
+    /// `{prefix}.weight_ih`, `[3H, in]`.
+    pub weight_ih: ParamId,
+    /// `{prefix}.weight_hh`, `[3H, H]`.
+    pub weight_hh: ParamId,
+    /// `{prefix}.bias_ih`, `[3H]`.
+    pub bias_ih: ParamId,
+    /// `{prefix}.bias_hh`, `[3H]`.
+    pub bias_hh: ParamId,
+    /// Input features.
+    pub input: usize,
+    /// Hidden size H.
+    pub hidden: usize,
+}
+
+/// Activations kept by [`Gru::forward_seq`] for [`Gru::backward_seq`], plus backward scratch.
+#[derive(Clone, Debug, Default)]
+pub struct GruCache {
+    t: usize,
+    b: usize,
+    hidden: usize,
+    /// `[T, B, 3H]`: input projections, then activated r, z, n.
+    gates: Vec<f32>,
+    /// `[T, B, 3H]`: recurrent projections `h_{t-1}·W_hhᵀ + b_hh`.
+    hproj: Vec<f32>,
+    /// `[T, B, H]`: (masked) state entering each step.
+    h_prev: Vec<f32>,
+    /// `[T, B, H]`: outputs.
+    h: Vec<f32>,
+    /// `[T, B, 3H]` ×2: gradients of the input and recurrent pre-activations.
+    dx_gates: Vec<f32>,
+    dh_gates: Vec<f32>,
+    /// `[B, H]`: gradient into the previous state.
+    dh_next: Vec<f32>,
+}
+
+impl GruCache {
+    /// Outputs `h_t` of the last forward pass, `[T, B, H]`.
+    pub fn h(&self) -> &[f32] {
+        &self.h[..self.t * self.b * self.hidden]
+    }
+
+    /// The final state `h_T`, `[B, H]`.
+    pub fn last_state(&self) -> &[f32] {
+        let bh = self.b * self.hidden;
+        let s = (self.t.max(1) - 1) * bh;
+        &self.h[s..s + bh]
+    }
+}
+
+fn grow(v: &mut Vec<f32>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl Gru {
+    /// Registers `{prefix}.weight_ih` ... with PyTorch's init (±1/√H).
+    pub fn new(
+        ps: &mut ParamStore,
+        prefix: &str,
+        input: usize,
+        hidden: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self> {
+        let k = Init::Uniform(1.0 / (hidden.max(1) as f32).sqrt());
+        let g = 3 * hidden;
+        Ok(Self {
+            weight_ih: ps.add(&format!("{prefix}.weight_ih"), &[g, input], k, rng)?,
+            weight_hh: ps.add(&format!("{prefix}.weight_hh"), &[g, hidden], k, rng)?,
+            bias_ih: ps.add(&format!("{prefix}.bias_ih"), &[g], k, rng)?,
+            bias_hh: ps.add(&format!("{prefix}.bias_hh"), &[g], k, rng)?,
+            input,
+            hidden,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn projection(
+        &self,
+        ps: &ParamStore,
+        w: ParamId,
+        bias: ParamId,
+        n: usize,
+        k: usize,
+        x: &[f32],
+        out: &mut [f32],
+    ) {
+        let g = 3 * self.hidden;
+        let b = ps.value(bias);
+        for row in out[..n * g].chunks_exact_mut(g) {
+            row.copy_from_slice(b);
+        }
+        sgemm(
+            n,
+            k,
+            g,
+            1.0,
+            x,
+            Trans::No,
+            ps.value(w),
+            Trans::Yes,
+            1.0,
+            out,
+        );
+    }
+
+    /// Training forward over a sequence: `x [T, B, in]`, optional `h_0 [B, H]`, optional
+    /// `state_mask [T, B]`. Outputs `h_t` are in `cache.h()`, `[T, B, H]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_seq(
+        &self,
+        ps: &ParamStore,
+        t_len: usize,
+        batch: usize,
+        x: &[f32],
+        h0: Option<&[f32]>,
+        state_mask: Option<&[f32]>,
+        cache: &mut GruCache,
+    ) -> Result<()> {
+        let (h, g) = (self.hidden, 3 * self.hidden);
+        let (bh, bg, n) = (batch * h, batch * g, t_len * batch);
+        check_len("Gru::forward_seq x", n * self.input, x.len())?;
+        if let Some(h0) = h0 {
+            check_len("Gru::forward_seq h0", bh, h0.len())?;
+        }
+        if let Some(m) = state_mask {
+            check_len("Gru::forward_seq state_mask", n, m.len())?;
+        }
+        cache.t = t_len;
+        cache.b = batch;
+        cache.hidden = h;
+        grow(&mut cache.gates, n * g);
+        grow(&mut cache.hproj, n * g);
+        grow(&mut cache.h_prev, n * h);
+        grow(&mut cache.h, n * h);
+        self.projection(
+            ps,
+            self.weight_ih,
+            self.bias_ih,
+            n,
+            self.input,
+            x,
+            &mut cache.gates,
+        );
+        for t in 0..t_len {
+            let s = t * bh;
+            {
+                let hp = &mut cache.h_prev[s..s + bh];
+                match (t, h0) {
+                    (0, Some(h0)) => hp.copy_from_slice(h0),
+                    (0, None) => hp.fill(0.0),
+                    _ => hp.copy_from_slice(&cache.h[s - bh..s]),
+                }
+                if let Some(m) = state_mask {
+                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, hp);
+                }
+            }
+            let hp = &cache.h_prev[s..s + bh];
+            let hpj = &mut cache.hproj[t * bg..(t + 1) * bg];
+            self.projection(ps, self.weight_hh, self.bias_hh, batch, h, hp, hpj);
+            gru_pointwise(
+                h,
+                &mut cache.gates[t * bg..(t + 1) * bg],
+                &cache.hproj[t * bg..(t + 1) * bg],
+                hp,
+                &mut cache.h[s..s + bh],
+            );
+        }
+        Ok(())
+    }
+
+    /// Backward of the last [`Gru::forward_seq`]: `dh [T, B, H]` is the gradient with respect to
+    /// each output. Accumulates parameter gradients; optionally overwrites `dx [T, B, in]` and
+    /// `dh0 [B, H]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_seq(
+        &self,
+        ps: &mut ParamStore,
+        x: &[f32],
+        dh: &[f32],
+        cache: &mut GruCache,
+        dx: Option<&mut [f32]>,
+        dh0: Option<&mut [f32]>,
+        state_mask: Option<&[f32]>,
+    ) -> Result<()> {
+        let (t_len, batch, h) = (cache.t, cache.b, self.hidden);
+        let g = 3 * h;
+        let (bh, bg, n) = (batch * h, batch * g, t_len * batch);
+        check_len("Gru::backward_seq hidden", h, cache.hidden)?;
+        check_len("Gru::backward_seq x", n * self.input, x.len())?;
+        check_len("Gru::backward_seq dh", n * h, dh.len())?;
+        if let Some(m) = state_mask {
+            check_len("Gru::backward_seq state_mask", n, m.len())?;
+        }
+        grow(&mut cache.dx_gates, n * g);
+        grow(&mut cache.dh_gates, n * g);
+        grow(&mut cache.dh_next, bh);
+        cache.dh_next[..bh].fill(0.0);
+        let need_dh0 = dh0.is_some();
+        {
+            let w_hh = ps.value(self.weight_hh);
+            for t in (0..t_len).rev() {
+                let s = t * bh;
+                let r = t * bg..(t + 1) * bg;
+                gru_pointwise_backward(
+                    h,
+                    &cache.gates[r.clone()],
+                    &cache.hproj[r.clone()],
+                    &cache.h_prev[s..s + bh],
+                    &dh[s..s + bh],
+                    &mut cache.dh_next[..bh],
+                    &mut cache.dx_gates[r.clone()],
+                    &mut cache.dh_gates[r.clone()],
+                );
+                // dh_next holds the direct path z ⊙ dh; add the path through W_hh.
+                if t > 0 || need_dh0 {
+                    let dhn = &mut cache.dh_next[..bh];
+                    sgemm(
+                        batch,
+                        g,
+                        h,
+                        1.0,
+                        &cache.dh_gates[r],
+                        Trans::No,
+                        w_hh,
+                        Trans::No,
+                        1.0,
+                        dhn,
+                    );
+                    if let Some(m) = state_mask {
+                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, dhn);
+                    }
+                }
+            }
+        }
+        if let Some(dh0) = dh0 {
+            check_len("Gru::backward_seq dh0", bh, dh0.len())?;
+            dh0.copy_from_slice(&cache.dh_next[..bh]);
+        }
+        let (dxg, dhg) = (&cache.dx_gates[..n * g], &cache.dh_gates[..n * g]);
+        if let Some(dx) = dx {
+            check_len("Gru::backward_seq dx", n * self.input, dx.len())?;
+            let w_ih = ps.value(self.weight_ih);
+            sgemm(
+                n,
+                g,
+                self.input,
+                1.0,
+                dxg,
+                Trans::No,
+                w_ih,
+                Trans::No,
+                0.0,
+                dx,
+            );
+        }
+        sgemm(
+            g,
+            n,
+            self.input,
+            1.0,
+            dxg,
+            Trans::Yes,
+            x,
+            Trans::No,
+            1.0,
+            ps.grad_mut(self.weight_ih),
+        );
+        sgemm(
+            g,
+            n,
+            h,
+            1.0,
+            dhg,
+            Trans::Yes,
+            &cache.h_prev[..n * h],
+            Trans::No,
+            1.0,
+            ps.grad_mut(self.weight_hh),
+        );
+        add_column_sums(dxg, g, ps.grad_mut(self.bias_ih));
+        add_column_sums(dhg, g, ps.grad_mut(self.bias_hh));
+        Ok(())
+    }
+
+    /// Inference step: `h ← GRU(x, h)` in place for `x [B, in]`, `h [B, H]`; `scratch` grows once
+    /// to `[B, 6H]` and is reused.
+    pub fn step(
+        &self,
+        ps: &ParamStore,
+        batch: usize,
+        x: &[f32],
+        h: &mut [f32],
+        scratch: &mut Vec<f32>,
+    ) -> Result<()> {
+        let (hs, g) = (self.hidden, 3 * self.hidden);
+        check_len("Gru::step x", batch * self.input, x.len())?;
+        check_len("Gru::step h", batch * hs, h.len())?;
+        grow(scratch, 2 * batch * g);
+        let (xg, hg) = scratch.split_at_mut(batch * g);
+        let hg = &mut hg[..batch * g];
+        self.projection(ps, self.weight_ih, self.bias_ih, batch, self.input, x, xg);
+        self.projection(ps, self.weight_hh, self.bias_hh, batch, hs, h, hg);
+        // The pointwise kernel reads h_prev while writing h: compute into xg's n-slot first.
+        for ((xr, hr), hrow) in xg
+            .chunks_exact_mut(g)
+            .zip(hg.chunks_exact(g))
+            .zip(h.chunks_exact_mut(hs))
+        {
+            for j in 0..hs {
+                let r = sigmoid_approx(xr[j] + hr[j]);
+                let z = sigmoid_approx(xr[hs + j] + hr[hs + j]);
+                let nv = tanh_approx(xr[2 * hs + j] + r * hr[2 * hs + j]);
+                hrow[j] = (1.0 - z) * nv + z * hrow[j];
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Pointwise GRU step over `B` rows: `gates [B, 3H]` holds input projections and is overwritten
+/// with activated r, z, n; `hproj [B, 3H]` holds recurrent projections; writes `h [B, H]`.
+fn gru_pointwise(hs: usize, gates: &mut [f32], hproj: &[f32], h_prev: &[f32], h: &mut [f32]) {
+    for (((g, hp), hprev), hout) in gates
+        .chunks_exact_mut(3 * hs)
+        .zip(hproj.chunks_exact(3 * hs))
+        .zip(h_prev.chunks_exact(hs))
+        .zip(h.chunks_exact_mut(hs))
+    {
+        for j in 0..hs {
+            let r = sigmoid_approx(g[j] + hp[j]);
+            let z = sigmoid_approx(g[hs + j] + hp[hs + j]);
+            let nv = tanh_approx(g[2 * hs + j] + r * hp[2 * hs + j]);
+            g[j] = r;
+            g[hs + j] = z;
+            g[2 * hs + j] = nv;
+            hout[j] = (1.0 - z) * nv + z * hprev[j];
+        }
+    }
+}
+
+/// Backward of the pointwise GRU step. `dh_next` holds the gradient arriving into h_t from step
+/// t+1 and is replaced by the direct part of dL/dh_{t-1} (z ⊙ dh); writes the input and recurrent
+/// pre-activation gradients.
+#[allow(clippy::too_many_arguments)]
+fn gru_pointwise_backward(
+    hs: usize,
+    gates: &[f32],
+    hproj: &[f32],
+    h_prev: &[f32],
+    dh_out: &[f32],
+    dh_next: &mut [f32],
+    dxg: &mut [f32],
+    dhg: &mut [f32],
+) {
+    for b in 0..dh_out.len() / hs {
+        let g = &gates[b * 3 * hs..(b + 1) * 3 * hs];
+        let hp = &hproj[b * 3 * hs..(b + 1) * 3 * hs];
+        let dx = &mut dxg[b * 3 * hs..(b + 1) * 3 * hs];
+        let dhh = &mut dhg[b * 3 * hs..(b + 1) * 3 * hs];
+        for j in 0..hs {
+            let k = b * hs + j;
+            let (r, z, nv) = (g[j], g[hs + j], g[2 * hs + j]);
+            let d = dh_out[k] + dh_next[k];
+            let dn = d * (1.0 - z) * (1.0 - nv * nv);
+            let dz = d * (h_prev[k] - nv) * z * (1.0 - z);
+            let dr = dn * hp[2 * hs + j] * r * (1.0 - r);
+            dx[j] = dr;
+            dx[hs + j] = dz;
+            dx[2 * hs + j] = dn;
+            dhh[j] = dr;
+            dhh[hs + j] = dz;
+            dhh[2 * hs + j] = dn * r;
+            dh_next[k] = d * z;
+        }
+    }
+}

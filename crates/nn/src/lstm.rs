@@ -1,0 +1,465 @@
+//! The LSTM cell of the agent networks and of the system-level LSTM mixer, unrolled over T
+//! timesteps with explicit forward and backward (backpropagation through time). PyTorch
+//! `nn.LSTMCell` layout and semantics: `weight_ih [4H, in]`, `weight_hh [4H, H]`, `bias_ih`,
+//! `bias_hh [4H]`, gate order i, f, g, o:
+//!
+//! ```text
+//! i, f, g, o = σ(·), σ(·), tanh(·), σ(·)  of  x_t·W_ihᵀ + b_ih + h_{t-1}·W_hhᵀ + b_hh
+//! c_t = f ⊙ c_{t-1} + i ⊙ g,   h_t = o ⊙ tanh(c_t)
+//! ```
+//!
+//! Speed: the input projection of all T steps is one GEMM `[T·B, in] × [in, 4H]`; only the
+//! recurrent product `[B, H] × [H, 4H]` runs per step, followed by one fused pointwise kernel;
+//! backward batches the weight gradients over all steps into two GEMMs. A `state_mask [T, B]`
+//! multiplies the state entering each step (0 resets an episode that ended, 1 carries), which also
+//! cuts the gradient there; a given initial state plus no initial-state gradient is truncated
+//! BPTT. [`Lstm::step`] is the allocation-free inference path that carries `(h, c)` for acting.
+
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{check_len, Result};
+use crate::gemm::{sgemm, Trans};
+use crate::kernels::{sigmoid_approx, tanh_approx};
+use crate::linear::add_column_sums;
+use crate::params::{Init, ParamId, ParamStore};
+
+/// An LSTM cell; parameters live in a [`ParamStore`].
+#[derive(Clone, Debug)]
+pub struct Lstm {
+    /// `{prefix}.weight_ih`, `[4H, in]`.
+    pub weight_ih: ParamId,
+    /// `{prefix}.weight_hh`, `[4H, H]`.
+    pub weight_hh: ParamId,
+    /// `{prefix}.bias_ih`, `[4H]`.
+    pub bias_ih: ParamId,
+    /// `{prefix}.bias_hh`, `[4H]`.
+    pub bias_hh: ParamId,
+    /// Input features.
+    pub input: usize,
+    /// Hidden size H.
+    pub hidden: usize,
+}
+
+/// Activations kept by [`Lstm::forward_seq`] for [`Lstm::backward_seq`], plus backward scratch.
+/// Buffers grow on first use and are reused afterwards (no allocation in steady state).
+#[derive(Clone, Debug, Default)]
+pub struct LstmCache {
+    t: usize,
+    b: usize,
+    hidden: usize,
+    /// `[T, B, 4H]`: pre-activations during forward, then activated gates i, f, g, o.
+    gates: Vec<f32>,
+    /// `[T, B, H]`: the (masked) hidden state entering each step.
+    h_prev: Vec<f32>,
+    /// `[T, B, H]`: the (masked) cell state entering each step.
+    c_prev: Vec<f32>,
+    /// `[T, B, H]`: cell state after each step.
+    c: Vec<f32>,
+    /// `[T, B, H]`: tanh(c_t).
+    tanh_c: Vec<f32>,
+    /// `[T, B, H]`: outputs h_t.
+    h: Vec<f32>,
+    /// `[T, B, 4H]`: gate pre-activation gradients (backward scratch).
+    dgates: Vec<f32>,
+    /// `[B, H]` ×2: gradients flowing into the previous step's state.
+    dh_next: Vec<f32>,
+    dc_next: Vec<f32>,
+}
+
+impl LstmCache {
+    /// Outputs `h_t` of the last forward pass, `[T, B, H]`.
+    pub fn h(&self) -> &[f32] {
+        &self.h[..self.t * self.b * self.hidden]
+    }
+
+    /// Cell states `c_t` of the last forward pass, `[T, B, H]`.
+    pub fn c(&self) -> &[f32] {
+        &self.c[..self.t * self.b * self.hidden]
+    }
+
+    /// The final state `(h_T, c_T)`, each `[B, H]`, to carry into the next chunk.
+    pub fn last_state(&self) -> (&[f32], &[f32]) {
+        let bh = self.b * self.hidden;
+        let s = (self.t.max(1) - 1) * bh;
+        (&self.h[s..s + bh], &self.c[s..s + bh])
+    }
+}
+
+fn grow(v: &mut Vec<f32>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl Lstm {
+    /// Registers the four tensors under `{prefix}.weight_ih` ... with PyTorch's init (±1/√H).
+    pub fn new(
+        ps: &mut ParamStore,
+        prefix: &str,
+        input: usize,
+        hidden: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Self> {
+        let k = Init::Uniform(1.0 / (hidden.max(1) as f32).sqrt());
+        let g = 4 * hidden;
+        Ok(Self {
+            weight_ih: ps.add(&format!("{prefix}.weight_ih"), &[g, input], k, rng)?,
+            weight_hh: ps.add(&format!("{prefix}.weight_hh"), &[g, hidden], k, rng)?,
+            bias_ih: ps.add(&format!("{prefix}.bias_ih"), &[g], k, rng)?,
+            bias_hh: ps.add(&format!("{prefix}.bias_hh"), &[g], k, rng)?,
+            input,
+            hidden,
+        })
+    }
+
+    /// Fills `out [n, 4H]` with `x·W_ihᵀ + b_ih + b_hh` for `n` rows of `x [n, in]`.
+    fn input_projection(&self, ps: &ParamStore, n: usize, x: &[f32], out: &mut [f32]) {
+        let g = 4 * self.hidden;
+        let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
+        for row in out[..n * g].chunks_exact_mut(g) {
+            for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
+                *o = a + b;
+            }
+        }
+        let w = ps.value(self.weight_ih);
+        sgemm(n, self.input, g, 1.0, x, Trans::No, w, Trans::Yes, 1.0, out);
+    }
+
+    /// Training forward over a sequence.
+    ///
+    /// * `x`: `[T, B, in]`, time-major.
+    /// * `init`: optional initial `(h_0, c_0)`, each `[B, H]` (zeros when `None`).
+    /// * `state_mask`: optional `[T, B]` factors applied to the state entering step t.
+    ///
+    /// Outputs `h_t` are in `cache.h()`, `[T, B, H]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_seq(
+        &self,
+        ps: &ParamStore,
+        t_len: usize,
+        batch: usize,
+        x: &[f32],
+        init: Option<(&[f32], &[f32])>,
+        state_mask: Option<&[f32]>,
+        cache: &mut LstmCache,
+    ) -> Result<()> {
+        let (h, g) = (self.hidden, 4 * self.hidden);
+        let bh = batch * h;
+        check_len("Lstm::forward_seq x", t_len * batch * self.input, x.len())?;
+        if let Some((h0, c0)) = init {
+            check_len("Lstm::forward_seq h0", bh, h0.len())?;
+            check_len("Lstm::forward_seq c0", bh, c0.len())?;
+        }
+        if let Some(m) = state_mask {
+            check_len("Lstm::forward_seq state_mask", t_len * batch, m.len())?;
+        }
+        cache.t = t_len;
+        cache.b = batch;
+        cache.hidden = h;
+        let tbh = t_len * bh;
+        grow(&mut cache.gates, t_len * batch * g);
+        for v in [
+            &mut cache.h_prev,
+            &mut cache.c_prev,
+            &mut cache.c,
+            &mut cache.tanh_c,
+            &mut cache.h,
+        ] {
+            grow(v, tbh);
+        }
+        self.input_projection(ps, t_len * batch, x, &mut cache.gates);
+        let w_hh = ps.value(self.weight_hh);
+        for t in 0..t_len {
+            let s = t * bh;
+            // State entering step t: the initial state, or the previous step's output.
+            {
+                let (hp, cp) = (&mut cache.h_prev[s..s + bh], &mut cache.c_prev[s..s + bh]);
+                if t == 0 {
+                    match init {
+                        Some((h0, c0)) => {
+                            hp.copy_from_slice(h0);
+                            cp.copy_from_slice(c0);
+                        }
+                        None => {
+                            hp.fill(0.0);
+                            cp.fill(0.0);
+                        }
+                    }
+                } else {
+                    hp.copy_from_slice(&cache.h[s - bh..s]);
+                    cp.copy_from_slice(&cache.c[s - bh..s]);
+                }
+                if let Some(m) = state_mask {
+                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, hp);
+                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, cp);
+                }
+            }
+            let gates = &mut cache.gates[t * batch * g..(t + 1) * batch * g];
+            let skip_recurrent = t == 0 && init.is_none();
+            if !skip_recurrent {
+                let hp = &cache.h_prev[s..s + bh];
+                sgemm(
+                    batch,
+                    h,
+                    g,
+                    1.0,
+                    hp,
+                    Trans::No,
+                    w_hh,
+                    Trans::Yes,
+                    1.0,
+                    gates,
+                );
+            }
+            let c = &mut cache.c[s..s + bh];
+            c.copy_from_slice(&cache.c_prev[s..s + bh]);
+            lstm_pointwise(
+                h,
+                gates,
+                c,
+                &mut cache.tanh_c[s..s + bh],
+                &mut cache.h[s..s + bh],
+            );
+        }
+        Ok(())
+    }
+
+    /// Backward of the last [`Lstm::forward_seq`] (same `x`, same cache).
+    ///
+    /// * `dh`: `[T, B, H]`, the loss gradient with respect to each output `h_t`.
+    /// * `dx`: when given, overwritten with the gradient with respect to `x`, `[T, B, in]`.
+    /// * `dinit`: when given, overwritten with the gradients with respect to `(h_0, c_0)`.
+    ///
+    /// Parameter gradients are accumulated into `ps`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_seq(
+        &self,
+        ps: &mut ParamStore,
+        x: &[f32],
+        dh: &[f32],
+        cache: &mut LstmCache,
+        dx: Option<&mut [f32]>,
+        dinit: Option<(&mut [f32], &mut [f32])>,
+        state_mask: Option<&[f32]>,
+    ) -> Result<()> {
+        let (t_len, batch, h) = (cache.t, cache.b, self.hidden);
+        let g = 4 * h;
+        let bh = batch * h;
+        let n = t_len * batch;
+        check_len("Lstm::backward_seq hidden", h, cache.hidden)?;
+        check_len("Lstm::backward_seq x", n * self.input, x.len())?;
+        check_len("Lstm::backward_seq dh", n * h, dh.len())?;
+        if let Some(m) = state_mask {
+            check_len("Lstm::backward_seq state_mask", n, m.len())?;
+        }
+        grow(&mut cache.dgates, n * g);
+        grow(&mut cache.dh_next, bh);
+        grow(&mut cache.dc_next, bh);
+        cache.dh_next[..bh].fill(0.0);
+        cache.dc_next[..bh].fill(0.0);
+        let need_dinit = dinit.is_some();
+        {
+            let w_hh = ps.value(self.weight_hh);
+            for t in (0..t_len).rev() {
+                let s = t * bh;
+                let dg = &mut cache.dgates[t * batch * g..(t + 1) * batch * g];
+                lstm_pointwise_backward(
+                    h,
+                    &cache.gates[t * batch * g..(t + 1) * batch * g],
+                    &cache.c_prev[s..s + bh],
+                    &cache.tanh_c[s..s + bh],
+                    &dh[s..s + bh],
+                    &mut cache.dh_next[..bh],
+                    &mut cache.dc_next[..bh],
+                    dg,
+                );
+                // dc_next now holds dL/dc_{t-1} (before the mask); dh_{t-1} comes from W_hh.
+                if t > 0 || need_dinit {
+                    let dhn = &mut cache.dh_next[..bh];
+                    sgemm(batch, g, h, 1.0, dg, Trans::No, w_hh, Trans::No, 0.0, dhn);
+                    if let Some(m) = state_mask {
+                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, dhn);
+                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, &mut cache.dc_next[..bh]);
+                    }
+                }
+            }
+        }
+        if let Some((dh0, dc0)) = dinit {
+            check_len("Lstm::backward_seq dh0", bh, dh0.len())?;
+            check_len("Lstm::backward_seq dc0", bh, dc0.len())?;
+            dh0.copy_from_slice(&cache.dh_next[..bh]);
+            dc0.copy_from_slice(&cache.dc_next[..bh]);
+        }
+        let dgates = &cache.dgates[..n * g];
+        if let Some(dx) = dx {
+            check_len("Lstm::backward_seq dx", n * self.input, dx.len())?;
+            let w_ih = ps.value(self.weight_ih);
+            sgemm(
+                n,
+                g,
+                self.input,
+                1.0,
+                dgates,
+                Trans::No,
+                w_ih,
+                Trans::No,
+                0.0,
+                dx,
+            );
+        }
+        sgemm(
+            g,
+            n,
+            self.input,
+            1.0,
+            dgates,
+            Trans::Yes,
+            x,
+            Trans::No,
+            1.0,
+            ps.grad_mut(self.weight_ih),
+        );
+        sgemm(
+            g,
+            n,
+            h,
+            1.0,
+            dgates,
+            Trans::Yes,
+            &cache.h_prev[..n * h],
+            Trans::No,
+            1.0,
+            ps.grad_mut(self.weight_hh),
+        );
+        add_column_sums(dgates, g, ps.grad_mut(self.bias_ih));
+        add_column_sums(dgates, g, ps.grad_mut(self.bias_hh));
+        Ok(())
+    }
+
+    /// Inference step for acting: `(h, c) ← LSTM(x, (h, c))` for `x [B, in]`, `h, c [B, H]`,
+    /// in place. `scratch` is grown once to `[B, 5H]` and reused; nothing else is allocated.
+    pub fn step(
+        &self,
+        ps: &ParamStore,
+        batch: usize,
+        x: &[f32],
+        h: &mut [f32],
+        c: &mut [f32],
+        scratch: &mut Vec<f32>,
+    ) -> Result<()> {
+        let (hs, g) = (self.hidden, 4 * self.hidden);
+        check_len("Lstm::step x", batch * self.input, x.len())?;
+        check_len("Lstm::step h", batch * hs, h.len())?;
+        check_len("Lstm::step c", batch * hs, c.len())?;
+        grow(scratch, batch * (g + hs));
+        let (gates, tanh_c) = scratch.split_at_mut(batch * g);
+        self.input_projection(ps, batch, x, gates);
+        let w_hh = ps.value(self.weight_hh);
+        sgemm(
+            batch,
+            hs,
+            g,
+            1.0,
+            h,
+            Trans::No,
+            w_hh,
+            Trans::Yes,
+            1.0,
+            gates,
+        );
+        lstm_pointwise(hs, &mut gates[..batch * g], c, &mut tanh_c[..batch * hs], h);
+        Ok(())
+    }
+}
+
+/// `v[b, :] *= mask[b]` for a `[B, width]` buffer.
+pub(crate) fn apply_row_mask(mask: &[f32], width: usize, v: &mut [f32]) {
+    for (row, &m) in v.chunks_exact_mut(width).zip(mask) {
+        if m != 1.0 {
+            row.iter_mut().for_each(|x| *x *= m);
+        }
+    }
+}
+
+/// Fused LSTM pointwise step over `B` rows. `gates [B, 4H]` holds pre-activations and is
+/// overwritten with the activated gates; `c [B, H]` holds `c_{t-1}` and receives `c_t`;
+/// `tanh_c` and `h [B, H]` receive tanh(c_t) and h_t.
+fn lstm_pointwise(hs: usize, gates: &mut [f32], c: &mut [f32], tanh_c: &mut [f32], h: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::kernels::has_avx2_fma() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn wide(hs: usize, g: &mut [f32], c: &mut [f32], tc: &mut [f32], h: &mut [f32]) {
+            lstm_pointwise_body(hs, g, c, tc, h)
+        }
+        // SAFETY: AVX2 and FMA are available (checked at run time).
+        unsafe { wide(hs, gates, c, tanh_c, h) };
+        return;
+    }
+    lstm_pointwise_body(hs, gates, c, tanh_c, h)
+}
+
+#[inline(always)]
+fn lstm_pointwise_body(hs: usize, gates: &mut [f32], c: &mut [f32], tc: &mut [f32], h: &mut [f32]) {
+    for (((g, c), tc), h) in gates
+        .chunks_exact_mut(4 * hs)
+        .zip(c.chunks_exact_mut(hs))
+        .zip(tc.chunks_exact_mut(hs))
+        .zip(h.chunks_exact_mut(hs))
+    {
+        let (gi, rest) = g.split_at_mut(hs);
+        let (gf, rest) = rest.split_at_mut(hs);
+        let (gg, go) = rest.split_at_mut(hs);
+        for j in 0..hs {
+            let i = sigmoid_approx(gi[j]);
+            let f = sigmoid_approx(gf[j]);
+            let gv = tanh_approx(gg[j]);
+            let o = sigmoid_approx(go[j]);
+            let cn = f * c[j] + i * gv;
+            let t = tanh_approx(cn);
+            gi[j] = i;
+            gf[j] = f;
+            gg[j] = gv;
+            go[j] = o;
+            c[j] = cn;
+            tc[j] = t;
+            h[j] = o * t;
+        }
+    }
+}
+
+/// Backward of the pointwise step over `B` rows. Inputs: activated `gates [B, 4H]`, `c_prev`,
+/// `tanh_c`, the output gradient `dh_out [B, H]`; `dh_next` / `dc_next` hold the gradients
+/// arriving from step t+1 into h_t / c_t. Writes `dgates [B, 4H]` (pre-activation gradients) and
+/// replaces `dc_next` by dL/dc_{t-1} (dh_next is then recomputed by the caller via W_hh).
+#[allow(clippy::too_many_arguments)]
+fn lstm_pointwise_backward(
+    hs: usize,
+    gates: &[f32],
+    c_prev: &[f32],
+    tanh_c: &[f32],
+    dh_out: &[f32],
+    dh_next: &mut [f32],
+    dc_next: &mut [f32],
+    dgates: &mut [f32],
+) {
+    for (b, dg) in dgates.chunks_exact_mut(4 * hs).enumerate() {
+        let r = b * hs..(b + 1) * hs;
+        let g = &gates[b * 4 * hs..(b + 1) * 4 * hs];
+        let (cp, tc, dho) = (&c_prev[r.clone()], &tanh_c[r.clone()], &dh_out[r.clone()]);
+        let (dhn, dcn) = (&mut dh_next[r.clone()], &mut dc_next[r]);
+        let (dgi, rest) = dg.split_at_mut(hs);
+        let (dgf, rest) = rest.split_at_mut(hs);
+        let (dgg, dgo) = rest.split_at_mut(hs);
+        for j in 0..hs {
+            let (i, f, gv, o) = (g[j], g[hs + j], g[2 * hs + j], g[3 * hs + j]);
+            let dht = dho[j] + dhn[j];
+            let t = tc[j];
+            let dc = dcn[j] + dht * o * (1.0 - t * t);
+            dgo[j] = dht * t * o * (1.0 - o);
+            dgi[j] = dc * gv * i * (1.0 - i);
+            dgg[j] = dc * i * (1.0 - gv * gv);
+            dgf[j] = dc * cp[j] * f * (1.0 - f);
+            dcn[j] = dc * f;
+        }
+    }
+}

@@ -1,0 +1,254 @@
+//! Finite-difference checks of every layer's backward pass, through many timesteps, reset masks,
+//! carried initial states and input gradients. Each test builds a random layer, defines the
+//! scalar loss `L = Σ w ⊙ output` with fixed random weights `w` (so every output element
+//! matters), and compares analytic with central-difference gradients.
+
+use pgl_nn::gradcheck::{check_input, check_params, GradCheckConfig, GradCheckReport};
+use pgl_nn::heads::{gather, gather_backward, td_loss};
+use pgl_nn::{Activation, Gru, GruCache, Linear, Lstm, LstmCache, ParamStore, TdLoss};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn randn(rng: &mut ChaCha8Rng, n: usize, scale: f32) -> Vec<f32> {
+    (0..n)
+        .map(|_| rng.gen_range(-1.0f32..1.0) * scale)
+        .collect()
+}
+
+fn dot(a: &[f32], b: &[f32]) -> f64 {
+    a.iter().zip(b).map(|(&x, &y)| x as f64 * y as f64).sum()
+}
+
+fn assert_passed(what: &str, r: &GradCheckReport) {
+    assert!(
+        r.passed(),
+        "{what}: {} of {} entries off (worst ratio {:.2}): {:?}",
+        r.mismatches.len(),
+        r.checked,
+        r.worst_ratio,
+        &r.mismatches[..r.mismatches.len().min(5)]
+    );
+}
+
+#[test]
+fn linear_with_every_activation() {
+    let acts = [
+        Activation::Identity,
+        Activation::Relu,
+        Activation::Tanh,
+        Activation::Sigmoid,
+        Activation::Softplus,
+        Activation::Abs,
+        Activation::Elu { alpha: 1.0 },
+    ];
+    for act in acts {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut ps = ParamStore::new();
+        let (n, din, dout) = (6, 5, 4);
+        let l = Linear::new(&mut ps, "fc", din, dout, true, &mut rng).unwrap();
+        let mut x = randn(&mut rng, n * din, 1.0);
+        let w = randn(&mut rng, n * dout, 1.0);
+        let forward = |ps: &ParamStore, x: &[f32]| {
+            let mut pre = vec![0.0; n * dout];
+            l.forward(ps, n, x, &mut pre).unwrap();
+            let mut y = vec![0.0; n * dout];
+            act.forward(&pre, &mut y).unwrap();
+            (pre, y)
+        };
+        let mut dx = vec![0.0; n * din];
+        let report = check_params(&mut ps, GradCheckConfig::default(), |ps, bw| {
+            let (pre, y) = forward(ps, &x);
+            if bw {
+                let mut g = w.clone();
+                act.backward(&pre, &y, &mut g).unwrap();
+                l.backward(ps, n, &x, &g, Some(&mut dx)).unwrap();
+            }
+            dot(&y, &w)
+        });
+        assert_passed(&format!("Linear+{act:?} params"), &report);
+        let ps_ref = ps.clone();
+        let r = check_input("x", &mut x, &dx.clone(), GradCheckConfig::default(), |x| {
+            dot(&forward(&ps_ref, x).1, &w)
+        });
+        assert_passed(&format!("Linear+{act:?} input"), &r);
+    }
+}
+
+/// State masks with resets in the middle of sequences, including at t = 0.
+fn reset_mask(t_len: usize, b: usize) -> Vec<f32> {
+    let mut m = vec![1.0; t_len * b];
+    m[b] = 0.0; // batch row 0 resets at t = 1
+    m[3 * b + 1] = 0.0; // row 1 resets at t = 3
+    m[2] = 0.0; // row 2 drops its initial state
+    m
+}
+
+#[test]
+fn lstm_through_time_with_masks_initial_state_and_inputs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (t_len, b, din, h) = (9, 3, 4, 5);
+    let mut ps = ParamStore::new();
+    let lstm = Lstm::new(&mut ps, "cell", din, h, &mut rng).unwrap();
+    let mut x = randn(&mut rng, t_len * b * din, 1.0);
+    let h0 = randn(&mut rng, b * h, 0.5);
+    let c0 = randn(&mut rng, b * h, 0.5);
+    let w = randn(&mut rng, t_len * b * h, 1.0);
+    let mask = reset_mask(t_len, b);
+    let mut cache = LstmCache::default();
+    let (mut dx, mut dh0, mut dc0) = (vec![0.0; x.len()], vec![0.0; b * h], vec![0.0; b * h]);
+    let report = check_params(&mut ps, GradCheckConfig::default(), |ps, bw| {
+        lstm.forward_seq(ps, t_len, b, &x, Some((&h0, &c0)), Some(&mask), &mut cache)
+            .unwrap();
+        let l = dot(cache.h(), &w);
+        if bw {
+            lstm.backward_seq(
+                ps,
+                &x,
+                &w,
+                &mut cache,
+                Some(&mut dx),
+                Some((&mut dh0, &mut dc0)),
+                Some(&mask),
+            )
+            .unwrap();
+        }
+        l
+    });
+    assert_passed("LSTM params", &report);
+    let ps_ref = ps.clone();
+    let run = |x: &[f32], h0: &[f32], c0: &[f32]| {
+        let mut c = LstmCache::default();
+        lstm.forward_seq(&ps_ref, t_len, b, x, Some((h0, c0)), Some(&mask), &mut c)
+            .unwrap();
+        dot(c.h(), &w)
+    };
+    let cfg = GradCheckConfig::default();
+    assert_passed(
+        "LSTM dx",
+        &check_input("x", &mut x.clone(), &dx, cfg, |x| run(x, &h0, &c0)),
+    );
+    assert_passed(
+        "LSTM dh0",
+        &check_input("h0", &mut h0.clone(), &dh0, cfg, |v| run(&x, v, &c0)),
+    );
+    assert_passed(
+        "LSTM dc0",
+        &check_input("c0", &mut c0.clone(), &dc0, cfg, |v| run(&x, &h0, v)),
+    );
+    // Row 2 dropped its initial state at t = 0: no gradient may reach it.
+    assert!(dh0[2 * h..3 * h]
+        .iter()
+        .chain(&dc0[2 * h..3 * h])
+        .all(|&g| g == 0.0));
+    let _ = &mut x;
+}
+
+#[test]
+fn gru_through_time_with_masks_initial_state_and_inputs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (t_len, b, din, h) = (8, 3, 4, 5);
+    let mut ps = ParamStore::new();
+    let gru = Gru::new(&mut ps, "cell", din, h, &mut rng).unwrap();
+    let x = randn(&mut rng, t_len * b * din, 1.0);
+    let h0 = randn(&mut rng, b * h, 0.5);
+    let w = randn(&mut rng, t_len * b * h, 1.0);
+    let mask = reset_mask(t_len, b);
+    let mut cache = GruCache::default();
+    let (mut dx, mut dh0) = (vec![0.0; x.len()], vec![0.0; b * h]);
+    let report = check_params(&mut ps, GradCheckConfig::default(), |ps, bw| {
+        gru.forward_seq(ps, t_len, b, &x, Some(&h0), Some(&mask), &mut cache)
+            .unwrap();
+        let l = dot(cache.h(), &w);
+        if bw {
+            gru.backward_seq(
+                ps,
+                &x,
+                &w,
+                &mut cache,
+                Some(&mut dx),
+                Some(&mut dh0),
+                Some(&mask),
+            )
+            .unwrap();
+        }
+        l
+    });
+    assert_passed("GRU params", &report);
+    let ps_ref = ps.clone();
+    let run = |x: &[f32], h0: &[f32]| {
+        let mut c = GruCache::default();
+        gru.forward_seq(&ps_ref, t_len, b, x, Some(h0), Some(&mask), &mut c)
+            .unwrap();
+        dot(c.h(), &w)
+    };
+    let cfg = GradCheckConfig::default();
+    assert_passed(
+        "GRU dx",
+        &check_input("x", &mut x.clone(), &dx, cfg, |v| run(v, &h0)),
+    );
+    assert_passed(
+        "GRU dh0",
+        &check_input("h0", &mut h0.clone(), &dh0, cfg, |v| run(&x, v)),
+    );
+    assert!(dh0[2 * h..3 * h].iter().all(|&g| g == 0.0));
+}
+
+#[test]
+fn inference_steps_equal_training_forward() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (t_len, b, din, h) = (6, 4, 3, 7);
+    let mut ps = ParamStore::new();
+    let lstm = Lstm::new(&mut ps, "l", din, h, &mut rng).unwrap();
+    let gru = Gru::new(&mut ps, "g", din, h, &mut rng).unwrap();
+    let x = randn(&mut rng, t_len * b * din, 1.0);
+    let mut lc = LstmCache::default();
+    lstm.forward_seq(&ps, t_len, b, &x, None, None, &mut lc)
+        .unwrap();
+    let mut gc = GruCache::default();
+    gru.forward_seq(&ps, t_len, b, &x, None, None, &mut gc)
+        .unwrap();
+    let (mut hl, mut cl, mut hg, mut scratch) = (
+        vec![0.0; b * h],
+        vec![0.0; b * h],
+        vec![0.0; b * h],
+        Vec::new(),
+    );
+    for t in 0..t_len {
+        let xt = &x[t * b * din..(t + 1) * b * din];
+        lstm.step(&ps, b, xt, &mut hl, &mut cl, &mut scratch)
+            .unwrap();
+        gru.step(&ps, b, xt, &mut hg, &mut scratch).unwrap();
+        let s = t * b * h..(t + 1) * b * h;
+        for (a, e) in hl.iter().zip(&lc.h()[s.clone()]) {
+            assert!((a - e).abs() < 1e-6);
+        }
+        for (a, e) in hg.iter().zip(&gc.h()[s]) {
+            assert!((a - e).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn gather_and_td_losses() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (n, a) = (10, 7);
+    let mut q = randn(&mut rng, n * a, 2.0);
+    let actions: Vec<usize> = (0..n).map(|i| (i * 3) % a).collect();
+    let y = randn(&mut rng, n, 2.0);
+    let mask: Vec<f32> = (0..n).map(|i| if i % 4 == 3 { 0.0 } else { 1.0 }).collect();
+    for kind in [TdLoss::Mse, TdLoss::Huber { delta: 0.7 }] {
+        let loss = |q: &[f32]| {
+            let mut chosen = vec![0.0; n];
+            gather(q, a, &actions, &mut chosen).unwrap();
+            td_loss(kind, &chosen, &y, &mask, None).unwrap() as f64
+        };
+        let mut chosen = vec![0.0; n];
+        gather(&q, a, &actions, &mut chosen).unwrap();
+        let mut dchosen = vec![0.0; n];
+        td_loss(kind, &chosen, &y, &mask, Some(&mut dchosen)).unwrap();
+        let mut dq = vec![0.0; n * a];
+        gather_backward(&dchosen, a, &actions, &mut dq).unwrap();
+        let r = check_input("q", &mut q, &dq, GradCheckConfig::default(), loss);
+        assert_passed(&format!("{kind:?}"), &r);
+    }
+}
