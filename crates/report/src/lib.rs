@@ -11,10 +11,14 @@
 pub mod bspline;
 pub mod clearance;
 pub mod curve;
+pub mod episodes;
 pub mod error;
+pub mod gap;
 pub mod io;
 pub mod metrics_csv;
+pub mod path_table;
 pub mod paths;
+pub mod runs;
 pub mod stats;
 pub mod tables;
 
