@@ -8,7 +8,8 @@
 //! Pieces: [`ParamStore`] (named parameters + gradients, target updates, clipping),
 //! [`Linear`], [`Activation`], [`Lstm`] and [`Gru`] unrolled over time, [`heads`] (gather, masked
 //! max, TD losses), [`Adam`] and [`LrSchedule`],
-//! [`io`] (safetensors), [`gradcheck`].
+//! [`io`] (safetensors), [`gradcheck`], and [`reference`] (the recurrent QMIX update of
+//! `torch_reference.py`, used by the parity test, the benchmarks and `pglqmix debug dump-update`).
 //! Conventions: row-major `f32`, time-major sequences, PyTorch weight layouts; see docs/NN.md.
 
 pub mod activation;
@@ -23,6 +24,7 @@ pub mod linear;
 pub mod lstm;
 pub mod optim;
 pub mod params;
+pub mod reference;
 
 pub use activation::Activation;
 pub use error::{NnError, Result};

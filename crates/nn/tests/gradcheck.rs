@@ -252,3 +252,41 @@ fn gather_and_td_losses() {
         assert_passed(&format!("{kind:?}"), &r);
     }
 }
+
+/// The whole reference update (target pass, agents, LSTM mixer, softplus mixing, masked TD
+/// loss) against finite differences on a small network.
+#[test]
+fn full_reference_loss() {
+    use pgl_nn::reference::{ReferenceBatch, ReferenceDims, ReferenceHyper, ReferenceLearner};
+    let dims = ReferenceDims {
+        n_agents: 3,
+        obs: 5,
+        hidden: 6,
+        actions: 4,
+    };
+    let batch = ReferenceBatch::random(dims, 3, 7, 21);
+    assert!(
+        batch.mask.contains(&0.0) || batch.t / 2 == batch.t,
+        "want padding in the batch"
+    );
+    let mut l = ReferenceLearner::new(dims, ReferenceHyper::default(), 4).unwrap();
+    // A target that differs from the online net, as after some training.
+    l.target.values_mut().iter_mut().for_each(|v| *v *= 0.9);
+    let (net, target, mut ws) = (l.net.clone(), l.target.clone(), l.ws.clone());
+    let cfg = GradCheckConfig {
+        max_per_tensor: 12,
+        ..GradCheckConfig::default()
+    };
+    let report = check_params(&mut l.online, cfg, |ps, bw| {
+        if bw {
+            net.loss_and_grad(ps, &target, &batch, 0.99, &mut ws)
+                .unwrap() as f64
+        } else {
+            // Evaluate the loss only: gradients go to a throwaway copy.
+            let mut tmp = ps.clone();
+            net.loss_and_grad(&mut tmp, &target, &batch, 0.99, &mut ws)
+                .unwrap() as f64
+        }
+    });
+    assert_passed("reference loss", &report);
+}
