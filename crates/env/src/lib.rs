@@ -6,6 +6,45 @@
 //! It depends on nothing of ours and on no neural-network code: it is the first stage of the
 //! data flow world → env → rollout → replay → learner → evaluation → report.
 
-pub mod grid;
+// Index loops over several parallel per-UAV arrays read better than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
 
+pub mod astar;
+pub mod batch;
+pub mod config;
+pub mod distance;
+pub mod env;
+pub mod error;
+pub mod format;
+pub mod gen;
+pub mod grid;
+pub mod obs;
+pub mod prior;
+pub mod reward;
+pub mod rules;
+pub mod scenario;
+pub mod trajectory;
+pub mod world;
+
+pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
+pub use batch::BatchEnv;
+pub use config::{EnvConfig, PriorConfig, RewardConfig};
+pub use distance::DistanceField;
+pub use env::{Env, EpisodeStats, StepInfo};
+pub use error::EnvError;
+pub use format::{fingerprint, InstanceRecord, SuiteFile, SUITE_FORMAT, SUITE_VERSION};
+pub use gen::{generate_map, MapConfig, ObstacleKind};
 pub use grid::{Action, Dims, Grid, Pos};
+pub use obs::ObsLayout;
+pub use prior::omega;
+pub use rand_chacha::ChaCha8Rng;
+pub use reward::{RewardTerms, N_TERMS, TERM_NAMES};
+pub use rules::{
+    check_paths, check_positions, check_transition, invalid_moves, Collision, CollisionKind,
+};
+pub use scenario::{components, place_scenario, Placement, Scenario, ScenarioConfig};
+pub use trajectory::{
+    ClaimedMetrics, EpisodeTrajectory, Outcome, SuiteRef, TrajectoryFile, TRAJECTORY_FORMAT,
+    TRAJECTORY_VERSION,
+};
+pub use world::{instance_seed, make_instance, Instance, Stream, Suite, TrainStream, WorldConfig};

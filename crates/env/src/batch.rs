@@ -1,0 +1,414 @@
+//! The batched environment: B environments stepped in one call, their outputs laid into flat
+//! `f32` buffers that the rollout hands to one network call per step. No allocation per step
+//! (except the small [`EpisodeStats`] pushed when an episode ends).
+//!
+//! Layouts (row-major, agents of one environment contiguous): `obs [B, N, obs_dim]`,
+//! `state [B, state_dim]`, `avail [B, N, 7]`, `reward [B]`, `terminated [B]`, `truncated [B]`,
+//! `reward_terms [B, 6]` ([`crate::reward::TERM_NAMES`] order), `final_obs`/`final_state` like
+//! `obs`/`state`.
+//!
+//! Two modes:
+//! - **train** ([`BatchEnv::new_train`]): an environment whose episode ends in a step is reset
+//!   in the same step; `obs`/`state`/`avail` then show the new episode's first observation and
+//!   `final_obs`/`final_state` hold the last observation of the ended one (valid only where
+//!   `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
+//!   instances of the [`TrainStream`] (disjoint from every suite). Each reset draws a random
+//!   pool slot; every `train_pool_refresh` resets, the oldest slot is replaced by a fresh
+//!   instance. This keeps the average reset cost at one instance generation (map, distance
+//!   field, N A* searches) per `train_pool_refresh` episodes, at the price that each map is
+//!   reused for about `train_pool_size` episodes on average. It is the honest fast option;
+//!   set `train_pool_refresh = 1` for maximal diversity.
+//! - **eval** ([`BatchEnv::new_eval`]): one environment per given instance, no auto-reset.
+//!   An ended environment stays done: its flags stay true, its actions are ignored, its reward
+//!   is 0 and its buffers keep the last observation. Trajectories are recorded.
+
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::EnvConfig;
+use crate::env::{Env, EpisodeStats};
+use crate::error::EnvError;
+use crate::grid::Action;
+use crate::obs::ObsLayout;
+use crate::reward::N_TERMS;
+use crate::trajectory::EpisodeTrajectory;
+use crate::world::{Instance, TrainStream};
+
+/// The cached pool of training instances (see the module doc).
+#[derive(Clone, Debug)]
+struct TrainPool {
+    stream: TrainStream,
+    slots: Vec<Arc<Instance>>,
+    rng: ChaCha8Rng,
+    resets: u64,
+    refresh: u64,
+    next_slot: usize,
+}
+
+impl TrainPool {
+    fn new(cfg: &EnvConfig, seed: u64) -> Result<Self, EnvError> {
+        let mut stream = TrainStream::new(cfg.world.clone(), seed)?;
+        let slots = (0..cfg.train_pool_size)
+            .map(|_| stream.next_instance().map(Arc::new))
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            stream,
+            slots,
+            // A different stream than the instances' (those use the instance seeds).
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_F00D_7001),
+            resets: 0,
+            refresh: cfg.train_pool_refresh as u64,
+            next_slot: 0,
+        })
+    }
+
+    fn draw(&mut self) -> Result<Arc<Instance>, EnvError> {
+        self.resets += 1;
+        if self.resets % self.refresh == 0 {
+            self.slots[self.next_slot] = Arc::new(self.stream.next_instance()?);
+            self.next_slot = (self.next_slot + 1) % self.slots.len();
+        }
+        Ok(self.slots[self.rng.gen_range(0..self.slots.len())].clone())
+    }
+}
+
+/// B environments stepped together into flat buffers.
+#[derive(Clone, Debug)]
+pub struct BatchEnv {
+    layout: ObsLayout,
+    envs: Vec<Env>,
+    pool: Option<TrainPool>,
+    obs: Vec<f32>,
+    state: Vec<f32>,
+    avail: Vec<f32>,
+    reward: Vec<f32>,
+    terms: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    final_obs: Vec<f32>,
+    final_state: Vec<f32>,
+    finished: Vec<EpisodeStats>,
+}
+
+impl BatchEnv {
+    /// `n_envs` training environments, instances from the training stream of `seed`.
+    pub fn new_train(cfg: &EnvConfig, n_envs: usize, seed: u64) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        if n_envs == 0 {
+            return Err(EnvError::config("n_envs", "must be >= 1"));
+        }
+        let mut pool = TrainPool::new(cfg, seed)?;
+        let envs = (0..n_envs)
+            .map(|_| Env::new(cfg, pool.draw()?, false))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::assemble(envs, Some(pool)))
+    }
+
+    /// One evaluation environment per instance (in order), recording trajectories.
+    pub fn new_eval(cfg: &EnvConfig, instances: Vec<Instance>) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let Some(first) = instances.first() else {
+            return Err(EnvError::config(
+                "instances",
+                "an evaluation batch needs at least one instance",
+            ));
+        };
+        let n = first.n_uavs();
+        if let Some(bad) = instances.iter().find(|i| i.n_uavs() != n) {
+            return Err(EnvError::LengthMismatch {
+                what: "UAVs per instance",
+                expected: n,
+                got: bad.n_uavs(),
+            });
+        }
+        let envs = instances
+            .into_iter()
+            .map(|i| Env::new(cfg, Arc::new(i), true))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::assemble(envs, None))
+    }
+
+    fn assemble(envs: Vec<Env>, pool: Option<TrainPool>) -> Self {
+        let layout = *envs[0].layout();
+        let b = envs.len();
+        let n = layout.n_agents;
+        let mut me = Self {
+            layout,
+            envs,
+            pool,
+            obs: vec![0.0; b * n * layout.obs_dim],
+            state: vec![0.0; b * layout.state_dim],
+            avail: vec![0.0; b * n * Action::COUNT],
+            reward: vec![0.0; b],
+            terms: vec![0.0; b * N_TERMS],
+            terminated: vec![false; b],
+            truncated: vec![false; b],
+            final_obs: vec![0.0; b * n * layout.obs_dim],
+            final_state: vec![0.0; b * layout.state_dim],
+            finished: Vec::new(),
+        };
+        for k in 0..b {
+            me.write_env(k);
+        }
+        me
+    }
+
+    fn write_env(&mut self, k: usize) {
+        let (od, sd, n) = (
+            self.layout.obs_dim,
+            self.layout.state_dim,
+            self.layout.n_agents,
+        );
+        let e = &self.envs[k];
+        e.write_obs(&mut self.obs[k * n * od..(k + 1) * n * od]);
+        e.write_state(&mut self.state[k * sd..(k + 1) * sd]);
+        e.write_avail(&mut self.avail[k * n * Action::COUNT..(k + 1) * n * Action::COUNT]);
+    }
+
+    pub fn n_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn n_agents(&self) -> usize {
+        self.layout.n_agents
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.layout.obs_dim
+    }
+
+    pub fn state_dim(&self) -> usize {
+        self.layout.state_dim
+    }
+
+    /// Field offsets of the observation.
+    pub fn layout(&self) -> &ObsLayout {
+        &self.layout
+    }
+
+    /// Whether this batch auto-resets (train mode).
+    pub fn is_train(&self) -> bool {
+        self.pool.is_some()
+    }
+
+    /// Restarts every environment: train mode draws new instances, eval mode restarts the
+    /// same ones. Clears flags, rewards and finished-episode statistics.
+    pub fn reset(&mut self) -> Result<(), EnvError> {
+        for k in 0..self.envs.len() {
+            let inst = match &mut self.pool {
+                Some(p) => Some(p.draw()?),
+                None => None,
+            };
+            self.envs[k].reset(inst)?;
+            self.write_env(k);
+        }
+        self.reward.fill(0.0);
+        self.terms.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.finished.clear();
+        Ok(())
+    }
+
+    /// Steps every environment with `actions` `[B, N]` (action indices, [`Action`] order).
+    /// Finished UAVs ignore their action (they stay); a move the avail mask forbids is still
+    /// executed (and collides). Checks every action before changing anything.
+    pub fn step(&mut self, actions: &[u8]) -> Result<(), EnvError> {
+        let n = self.layout.n_agents;
+        if actions.len() != self.envs.len() * n {
+            return Err(EnvError::LengthMismatch {
+                what: "actions [B*N]",
+                expected: self.envs.len() * n,
+                got: actions.len(),
+            });
+        }
+        for (k, e) in self.envs.iter().enumerate() {
+            e.check_actions(&actions[k * n..(k + 1) * n], k)?;
+        }
+        let (od, sd) = (self.layout.obs_dim, self.layout.state_dim);
+        for k in 0..self.envs.len() {
+            if self.envs[k].is_done() {
+                // Eval mode only (train mode resets at once): nothing happens any more.
+                self.reward[k] = 0.0;
+                self.terms[k * N_TERMS..(k + 1) * N_TERMS].fill(0.0);
+                continue;
+            }
+            let info = self.envs[k].step(&actions[k * n..(k + 1) * n])?;
+            self.reward[k] = info.reward;
+            self.terms[k * N_TERMS..(k + 1) * N_TERMS].copy_from_slice(&info.terms.as_array());
+            self.terminated[k] = info.terminated;
+            self.truncated[k] = info.truncated;
+            let ended = info.terminated || info.truncated;
+            if ended {
+                self.finished.push(self.envs[k].stats(k));
+            }
+            if ended {
+                let e = &self.envs[k];
+                e.write_obs(&mut self.final_obs[k * n * od..(k + 1) * n * od]);
+                e.write_state(&mut self.final_state[k * sd..(k + 1) * sd]);
+                if let Some(pool) = &mut self.pool {
+                    let inst = pool.draw()?;
+                    self.envs[k].reset(Some(inst))?;
+                }
+            }
+            self.write_env(k);
+        }
+        Ok(())
+    }
+
+    /// `[B, N, obs_dim]` observations (the prior block is absent when the prior is disabled).
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// `[B, state_dim]` global states.
+    pub fn state(&self) -> &[f32] {
+        &self.state
+    }
+
+    /// `[B, N, 7]` available actions, 1.0 / 0.0.
+    pub fn avail(&self) -> &[f32] {
+        &self.avail
+    }
+
+    /// `[B]` team reward of the last step.
+    pub fn reward(&self) -> &[f32] {
+        &self.reward
+    }
+
+    /// `[B, 6]` reward terms of the last step ([`crate::reward::TERM_NAMES`] order).
+    pub fn reward_terms(&self) -> &[f32] {
+        &self.terms
+    }
+
+    /// `[B]` true terminal (success, collision, all arrived): no bootstrap.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    /// `[B]` time or distance limit reached: bootstrap from `final_obs`.
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    /// `[B, N, obs_dim]` last observation of episodes that ended in the last step.
+    pub fn final_obs(&self) -> &[f32] {
+        &self.final_obs
+    }
+
+    /// `[B, state_dim]` last state of episodes that ended in the last step.
+    pub fn final_state(&self) -> &[f32] {
+        &self.final_state
+    }
+
+    /// Takes the statistics of the episodes finished since the last call.
+    pub fn drain_episodes(&mut self) -> Vec<EpisodeStats> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// Eval mode: whether every environment has ended.
+    pub fn all_done(&self) -> bool {
+        self.envs.iter().all(Env::is_done)
+    }
+
+    /// The environments (positions, instances, outcomes).
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+
+    /// Eval mode: one trajectory-file episode per environment, `instance` = its index.
+    pub fn trajectories(&self) -> Vec<EpisodeTrajectory> {
+        self.envs
+            .iter()
+            .enumerate()
+            .map(|(k, e)| e.episode_trajectory(k))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::Suite;
+
+    fn small_cfg() -> EnvConfig {
+        let mut cfg = EnvConfig::cube(10);
+        cfg.train_pool_size = 4;
+        cfg.max_steps = 30;
+        cfg
+    }
+
+    #[test]
+    fn shapes_and_auto_reset() {
+        let cfg = small_cfg();
+        let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
+        let (n, od, sd) = (b.n_agents(), b.obs_dim(), b.state_dim());
+        assert_eq!((n, od, sd), (4, 84, 53));
+        assert_eq!(b.obs().len(), 3 * n * od);
+        assert_eq!(b.state().len(), 3 * sd);
+        assert_eq!(b.avail().len(), 3 * n * 7);
+        let stay = vec![6u8; 3 * n];
+        let mut ended = 0;
+        for t in 1..=30 {
+            b.step(&stay).unwrap();
+            for k in 0..3 {
+                assert_eq!(
+                    b.truncated()[k],
+                    t == 30,
+                    "only the time limit ends a hovering episode"
+                );
+                assert!(!b.terminated()[k]);
+            }
+            ended += b.drain_episodes().len();
+        }
+        assert_eq!(ended, 3);
+        // After the auto-reset the time feature is back to 0 and final_state holds t = 30.
+        assert_eq!(b.state()[sd - 1], 0.0);
+        assert_eq!(b.final_state()[sd - 1], 1.0);
+        assert!(b.step(&stay[1..]).is_err());
+    }
+
+    #[test]
+    fn same_seed_same_numbers() {
+        let cfg = small_cfg();
+        let run = |seed| {
+            let mut b = BatchEnv::new_train(&cfg, 2, seed).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let mut acc = Vec::new();
+            for _ in 0..100 {
+                let a: Vec<u8> = (0..8).map(|_| rng.gen_range(0..7)).collect();
+                b.step(&a).unwrap();
+                acc.extend_from_slice(b.reward());
+                acc.push(b.obs().iter().sum());
+            }
+            acc
+        };
+        assert_eq!(run(3), run(3));
+        assert_ne!(run(3), run(4));
+    }
+
+    #[test]
+    fn eval_mode_stays_done_and_records() {
+        let cfg = small_cfg();
+        let suite = Suite::new(10, 2, 2);
+        let mut b = BatchEnv::new_eval(&cfg, suite.instances().unwrap()).unwrap();
+        // Drive UAV 0 of env 0 off the grid: move −x until it leaves.
+        let mut a = vec![6u8; 8];
+        a[0] = 1;
+        let mut steps = 0;
+        while !b.terminated()[0] {
+            b.step(&a).unwrap();
+            steps += 1;
+        }
+        let obs0 = b.obs()[..b.obs_dim()].to_vec();
+        b.step(&a).unwrap();
+        assert!(b.terminated()[0] && b.reward()[0] == 0.0);
+        assert_eq!(&b.obs()[..b.obs_dim()], &obs0[..]);
+        let tr = b.trajectories();
+        assert_eq!(tr[0].outcome, crate::trajectory::Outcome::Collision);
+        assert_eq!(tr[0].paths[0].len(), steps + 1);
+        assert!(!b.all_done());
+    }
+}

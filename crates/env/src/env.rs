@@ -1,0 +1,737 @@
+//! One episode's dynamics: the multi-UAV POMDP of the paper on one [`Instance`]. The batched
+//! environment (`batch.rs`) owns many of these and lays their outputs into flat buffers; the
+//! observation, state and avail writers here fill caller-provided slices, so stepping
+//! allocates nothing.
+//!
+//! Step semantics (all UAVs move simultaneously):
+//! - a finished UAV (at its target) ignores its action and stays, still occupying its voxel;
+//! - the joint move is checked with [`crate::rules::check_transition`]; with
+//!   `terminate_on_collision` a collision ends the episode (terminal, no bootstrap); otherwise the
+//!   moves of the UAVs involved are cancelled (repeatedly, until the configuration is legal)
+//!   and the episode continues, but it can no longer succeed;
+//! - a UAV not involved in a collision that lands on its target has arrived;
+//! - the episode terminates when every UAV has arrived (success, or failure if a collision
+//!   happened earlier) and is truncated (not terminal) at `max_steps` or when a UAV's flight
+//!   distance exceeds `d_lmax`;
+//! - once ended, further steps change nothing and return zero reward.
+
+use std::sync::Arc;
+
+use crate::config::EnvConfig;
+use crate::error::EnvError;
+use crate::grid::{Action, Pos};
+use crate::obs::{ObsLayout, OTHER_ENTRY, STATE_PER_UAV};
+use crate::prior::{write_prior, PriorInput};
+use crate::reward::{reward_terms, RewardTerms, StepMeasures};
+use crate::rules::{check_transition, Collision};
+use crate::trajectory::{ClaimedMetrics, EpisodeTrajectory, Outcome};
+use crate::world::Instance;
+
+/// `last_action` value before the first step.
+const NO_ACTION: u8 = u8::MAX;
+
+/// What one step produced.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    pub terms: RewardTerms,
+    /// Sum of the terms.
+    pub reward: f32,
+    /// True terminal state (success, collision with termination, all arrived): no bootstrap.
+    pub terminated: bool,
+    /// Time or flight-distance limit: bootstrap from the final observation.
+    pub truncated: bool,
+    /// Collisions found in this step.
+    pub collisions: usize,
+}
+
+/// Summary of a finished episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeStats {
+    /// Which environment of the batch it ran in.
+    pub env: usize,
+    /// Undiscounted sum of team rewards.
+    pub episode_return: f32,
+    pub outcome: Outcome,
+    pub steps: usize,
+    /// Flight distance per UAV (moves, in voxels).
+    pub path_lengths: Vec<f32>,
+    /// UAVs at their targets at the end.
+    pub arrived: usize,
+    /// Seed of the instance, when it was generated.
+    pub instance_seed: Option<u64>,
+}
+
+/// One environment: an instance and the dynamic state of its current episode.
+#[derive(Clone, Debug)]
+pub struct Env {
+    cfg: EnvConfig,
+    layout: ObsLayout,
+    inst: Arc<Instance>,
+    pos: Vec<Pos>,
+    prev: Vec<Pos>,
+    arrived: Vec<bool>,
+    involved: Vec<bool>,
+    was_arrived: Vec<bool>,
+    last_action: Vec<u8>,
+    flight: Vec<f32>,
+    t: usize,
+    collided: bool,
+    terminated: bool,
+    truncated: bool,
+    ret: f32,
+    collisions: Vec<Collision>,
+    record: bool,
+    traj: Vec<Vec<Pos>>,
+    min_obstacle_seen: f32,
+    min_uav_seen: f32,
+}
+
+impl Env {
+    /// An environment on `inst`, reset to its start. With `record`, positions are kept for
+    /// [`Env::episode_trajectory`].
+    pub fn new(cfg: &EnvConfig, inst: Arc<Instance>, record: bool) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let n = inst.n_uavs();
+        if n == 0 {
+            return Err(EnvError::config(
+                "scenario",
+                "an instance needs at least one UAV",
+            ));
+        }
+        let layout = ObsLayout::new(n, if cfg.prior.enabled { cfg.prior.k } else { 0 });
+        let mut env = Self {
+            cfg: cfg.clone(),
+            layout,
+            inst,
+            pos: vec![Pos::default(); n],
+            prev: vec![Pos::default(); n],
+            arrived: vec![false; n],
+            involved: vec![false; n],
+            was_arrived: vec![false; n],
+            last_action: vec![NO_ACTION; n],
+            flight: vec![0.0; n],
+            t: 0,
+            collided: false,
+            terminated: false,
+            truncated: false,
+            ret: 0.0,
+            collisions: Vec::new(),
+            record,
+            traj: vec![Vec::new(); n],
+            min_obstacle_seen: f32::INFINITY,
+            min_uav_seen: f32::INFINITY,
+        };
+        env.reset(None)?;
+        Ok(env)
+    }
+
+    /// Starts a new episode, on `inst` when given (it must have the same number of UAVs).
+    pub fn reset(&mut self, inst: Option<Arc<Instance>>) -> Result<(), EnvError> {
+        if let Some(i) = inst {
+            if i.n_uavs() != self.layout.n_agents {
+                return Err(EnvError::LengthMismatch {
+                    what: "UAVs of the new instance",
+                    expected: self.layout.n_agents,
+                    got: i.n_uavs(),
+                });
+            }
+            self.inst = i;
+        }
+        let sc = &self.inst.scenario;
+        self.pos.copy_from_slice(&sc.starts);
+        self.prev.copy_from_slice(&sc.starts);
+        for i in 0..self.pos.len() {
+            self.arrived[i] = sc.starts[i] == sc.targets[i];
+        }
+        self.last_action.fill(NO_ACTION);
+        self.flight.fill(0.0);
+        self.t = 0;
+        self.collided = false;
+        self.terminated = false;
+        self.truncated = false;
+        self.ret = 0.0;
+        for tr in &mut self.traj {
+            tr.clear();
+        }
+        if self.record {
+            for (tr, &p) in self.traj.iter_mut().zip(&self.pos) {
+                tr.push(p);
+            }
+        }
+        self.min_obstacle_seen = f32::INFINITY;
+        self.min_uav_seen = f32::INFINITY;
+        self.track_safety();
+        Ok(())
+    }
+
+    pub fn layout(&self) -> &ObsLayout {
+        &self.layout
+    }
+
+    pub fn instance(&self) -> &Arc<Instance> {
+        &self.inst
+    }
+
+    pub fn positions(&self) -> &[Pos] {
+        &self.pos
+    }
+
+    pub fn arrived(&self) -> &[bool] {
+        &self.arrived
+    }
+
+    /// Steps taken in the current episode.
+    pub fn t(&self) -> usize {
+        self.t
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+
+    /// Collisions of the last step.
+    pub fn last_collisions(&self) -> &[Collision] {
+        &self.collisions
+    }
+
+    /// The outcome so far: `None` while running.
+    pub fn outcome(&self) -> Option<Outcome> {
+        if self.collided && self.is_done() {
+            Some(Outcome::Collision)
+        } else if self.terminated {
+            Some(Outcome::Success)
+        } else if self.truncated {
+            Some(Outcome::Timeout)
+        } else {
+            None
+        }
+    }
+
+    fn team_distance(&self) -> f32 {
+        let sc = &self.inst.scenario;
+        let s: f32 = self
+            .pos
+            .iter()
+            .zip(&sc.targets)
+            .map(|(p, t)| p.dist(*t))
+            .sum();
+        s / self.pos.len() as f32
+    }
+
+    /// Validates a joint action without changing anything.
+    pub fn check_actions(&self, actions: &[u8], env_index: usize) -> Result<(), EnvError> {
+        if actions.len() != self.pos.len() {
+            return Err(EnvError::LengthMismatch {
+                what: "actions",
+                expected: self.pos.len(),
+                got: actions.len(),
+            });
+        }
+        if let Some((agent, &index)) = actions
+            .iter()
+            .enumerate()
+            .find(|(_, &a)| a as usize >= Action::COUNT)
+        {
+            return Err(EnvError::BadAction {
+                env: env_index,
+                agent,
+                index,
+            });
+        }
+        Ok(())
+    }
+
+    /// One simultaneous step with action indices `actions[i]` (0..7, [`Action`] order).
+    pub fn step(&mut self, actions: &[u8]) -> Result<StepInfo, EnvError> {
+        self.check_actions(actions, 0)?;
+        if self.is_done() {
+            return Ok(StepInfo::default());
+        }
+        let n = self.pos.len();
+        let d_g_before = self.team_distance();
+        self.prev.copy_from_slice(&self.pos);
+        self.was_arrived.copy_from_slice(&self.arrived);
+        for i in 0..n {
+            let a = if self.arrived[i] {
+                Action::Stay
+            } else {
+                Action::from_index(actions[i] as usize).expect("checked")
+            };
+            self.last_action[i] = a as u8;
+            self.pos[i] = self.prev[i].step(a);
+        }
+        self.collisions.clear();
+        let grid = &self.inst.grid;
+        check_transition(
+            grid,
+            &self.prev,
+            &self.pos,
+            self.cfg.d_min,
+            self.t + 1,
+            &mut self.collisions,
+        );
+        let collision = !self.collisions.is_empty();
+        let n_collisions = self.collisions.len();
+        self.involved.fill(false);
+        for c in &self.collisions {
+            self.involved[c.uav] = true;
+            if let Some(o) = c.other {
+                self.involved[o] = true;
+            }
+        }
+        if collision && !self.cfg.terminate_on_collision {
+            self.cancel_colliding_moves();
+        }
+        let sc = &self.inst.scenario;
+        let mut arrivals = 0;
+        for i in 0..n {
+            if self.pos[i] != self.prev[i] {
+                self.flight[i] += 1.0;
+            }
+            if !self.arrived[i] && !self.involved[i] && self.pos[i] == sc.targets[i] {
+                self.arrived[i] = true;
+                arrivals += 1;
+            }
+        }
+        self.t += 1;
+        self.collided |= collision;
+        let all_arrived = self.arrived.iter().all(|&a| a);
+        // Safety measures over the UAVs that were flying during this step.
+        let df = &self.inst.distance;
+        let mut min_o = f32::INFINITY;
+        let mut min_u = f32::INFINITY;
+        for i in 0..n {
+            if self.was_arrived[i] {
+                continue;
+            }
+            min_o = min_o.min(df.get(self.pos[i]));
+            for j in 0..n {
+                if j != i {
+                    min_u = min_u.min(self.pos[i].dist(self.pos[j]));
+                }
+            }
+        }
+        let m = StepMeasures {
+            d_g_before,
+            d_g_after: self.team_distance(),
+            min_obstacle_dist: min_o,
+            min_uav_dist: min_u,
+            arrivals,
+            success: all_arrived && !self.collided,
+            collision,
+        };
+        let terms = reward_terms(&self.cfg.reward, &m);
+        let reward = terms.total();
+        self.ret += reward;
+        self.terminated = all_arrived || (collision && self.cfg.terminate_on_collision);
+        let over_distance = self
+            .cfg
+            .d_lmax
+            .is_some_and(|l| self.flight.iter().any(|&f| f > l));
+        self.truncated = !self.terminated && (self.t >= self.cfg.max_steps || over_distance);
+        if self.record {
+            for (tr, &p) in self.traj.iter_mut().zip(&self.pos) {
+                tr.push(p);
+            }
+        }
+        self.track_safety();
+        Ok(StepInfo {
+            terms,
+            reward,
+            terminated: self.terminated,
+            truncated: self.truncated,
+            collisions: n_collisions,
+        })
+    }
+
+    /// Non-terminating collisions: put the UAVs involved back where they were, until the joint
+    /// configuration is legal (the previous one was, so this ends within N rounds).
+    fn cancel_colliding_moves(&mut self) {
+        let mut scratch = Vec::new();
+        for _ in 0..=self.pos.len() {
+            let mut changed = false;
+            for c in &self.collisions {
+                for u in std::iter::once(c.uav).chain(c.other) {
+                    if self.pos[u] != self.prev[u] {
+                        self.pos[u] = self.prev[u];
+                        changed = true;
+                    }
+                }
+            }
+            scratch.clear();
+            check_transition(
+                &self.inst.grid,
+                &self.prev,
+                &self.pos,
+                self.cfg.d_min,
+                self.t + 1,
+                &mut scratch,
+            );
+            std::mem::swap(&mut scratch, &mut self.collisions);
+            if self.collisions.is_empty() || !changed {
+                break;
+            }
+        }
+    }
+
+    fn track_safety(&mut self) {
+        let n = self.pos.len();
+        for i in 0..n {
+            self.min_obstacle_seen = self
+                .min_obstacle_seen
+                .min(self.inst.distance.get(self.pos[i]));
+            for j in i + 1..n {
+                self.min_uav_seen = self.min_uav_seen.min(self.pos[i].dist(self.pos[j]));
+            }
+        }
+    }
+
+    /// Writes the observations of all agents, `[N, obs_dim]`, into `out`.
+    pub fn write_obs(&self, out: &mut [f32]) {
+        let l = &self.layout;
+        let od = l.obs_dim;
+        let n = self.pos.len();
+        let d = self.inst.dims();
+        let ext = [
+            (d.nx.max(2) - 1) as f32,
+            (d.ny.max(2) - 1) as f32,
+            (d.nz.max(2) - 1) as f32,
+        ];
+        let max_ext = ext[0].max(ext[1]).max(ext[2]);
+        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let r = self.cfg.perception_radius;
+        let r2 = r * r;
+        let rays = r.floor() as i32;
+        let grid = &self.inst.grid;
+        let sc = &self.inst.scenario;
+        for i in 0..n {
+            let o = &mut out[i * od..(i + 1) * od];
+            o.fill(0.0);
+            let p = self.pos[i];
+            let tg = sc.targets[i];
+            let pa = [p.x as f32, p.y as f32, p.z as f32];
+            let ta = [tg.x as f32, tg.y as f32, tg.z as f32];
+            for k in 0..3 {
+                o[l.pos + k] = pa[k] / ext[k];
+                o[l.target + k] = ta[k] / ext[k];
+                o[l.rel_target + k] = (ta[k] - pa[k]) / max_ext;
+            }
+            o[l.target_dist] = p.dist(tg) / diag;
+            o[l.arrived] = f32::from(u8::from(self.arrived[i]));
+            o[l.obstacle_dist] = self.inst.distance.get(p).min(r) / r;
+            for (k, a) in Action::MOVES.into_iter().enumerate() {
+                let mut q = p;
+                let mut c = 0;
+                while c < rays {
+                    q = q.step(a);
+                    if !grid.is_free(q) {
+                        break;
+                    }
+                    c += 1;
+                }
+                o[l.clearance + k] = c as f32 / rays as f32;
+            }
+            let mut slot = 0;
+            for j in 0..n {
+                if j == i {
+                    continue;
+                }
+                let q = self.pos[j];
+                let d2 = p.dist2(q) as f32;
+                if d2 <= r2 {
+                    let e =
+                        &mut o[l.others + slot * OTHER_ENTRY..l.others + (slot + 1) * OTHER_ENTRY];
+                    e[0] = 1.0;
+                    e[1] = (q.x - p.x) as f32 / r;
+                    e[2] = (q.y - p.y) as f32 / r;
+                    e[3] = (q.z - p.z) as f32 / r;
+                    e[4] = d2.sqrt() / r;
+                }
+                slot += 1;
+            }
+            o[l.agent_id + i] = 1.0;
+            if self.last_action[i] != NO_ACTION {
+                o[l.last_action + self.last_action[i] as usize] = 1.0;
+            }
+            if l.prior_k > 0 {
+                let inp = PriorInput {
+                    path: &self.inst.ref_paths[i],
+                    pos: p,
+                    target: tg,
+                    uavs: &self.pos,
+                    me: i,
+                    distance: &self.inst.distance,
+                    r_o: r,
+                };
+                write_prior(&inp, &mut o[l.prior..]);
+            }
+        }
+    }
+
+    /// Writes the global state `[state_dim]` into `out`.
+    pub fn write_state(&self, out: &mut [f32]) {
+        let d = self.inst.dims();
+        let ext = [
+            (d.nx.max(2) - 1) as f32,
+            (d.ny.max(2) - 1) as f32,
+            (d.nz.max(2) - 1) as f32,
+        ];
+        let max_ext = ext[0].max(ext[1]).max(ext[2]);
+        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let r = self.cfg.perception_radius;
+        let steps = self.cfg.max_steps as f32;
+        let sc = &self.inst.scenario;
+        for (i, &p) in self.pos.iter().enumerate() {
+            let s = &mut out[i * STATE_PER_UAV..(i + 1) * STATE_PER_UAV];
+            let tg = sc.targets[i];
+            let pa = [p.x as f32, p.y as f32, p.z as f32];
+            let ta = [tg.x as f32, tg.y as f32, tg.z as f32];
+            for k in 0..3 {
+                s[k] = pa[k] / ext[k];
+                s[3 + k] = ta[k] / ext[k];
+                s[6 + k] = (ta[k] - pa[k]) / max_ext;
+            }
+            s[9] = p.dist(tg) / diag;
+            s[10] = f32::from(u8::from(self.arrived[i]));
+            s[11] = self.inst.distance.get(p).min(r) / r;
+            s[12] = self.flight[i] / steps;
+        }
+        out[self.layout.state_dim - 1] = self.t as f32 / steps;
+    }
+
+    /// Writes the available actions `[N, 7]` (1.0 / 0.0) into `out`: a finished UAV can only
+    /// stay; with `mask_blocked_moves`, moves into obstacles or off the grid are masked.
+    pub fn write_avail(&self, out: &mut [f32]) {
+        let na = Action::COUNT;
+        for (i, &p) in self.pos.iter().enumerate() {
+            let a = &mut out[i * na..(i + 1) * na];
+            if self.arrived[i] {
+                a.fill(0.0);
+                a[Action::Stay.index()] = 1.0;
+                continue;
+            }
+            a.fill(1.0);
+            if self.cfg.mask_blocked_moves {
+                for m in Action::MOVES {
+                    if !self.inst.grid.is_free(p.step(m)) {
+                        a[m.index()] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Statistics of the current (usually just finished) episode.
+    pub fn stats(&self, env: usize) -> EpisodeStats {
+        EpisodeStats {
+            env,
+            episode_return: self.ret,
+            outcome: self.outcome().unwrap_or(Outcome::Timeout),
+            steps: self.t,
+            path_lengths: self.flight.clone(),
+            arrived: self.arrived.iter().filter(|&&a| a).count(),
+            instance_seed: self.inst.seed,
+        }
+    }
+
+    /// The recorded trajectory (needs `record`), as a trajectory-file episode for instance
+    /// `instance`. A running episode is reported as a timeout.
+    pub fn episode_trajectory(&self, instance: usize) -> EpisodeTrajectory {
+        EpisodeTrajectory {
+            instance,
+            paths: self
+                .traj
+                .iter()
+                .map(|p| p.iter().map(|q| q.to_array()).collect())
+                .collect(),
+            outcome: self.outcome().unwrap_or(Outcome::Timeout),
+            claimed: Some(ClaimedMetrics {
+                steps: self.t,
+                path_lengths: self.flight.iter().map(|&f| f as f64).collect(),
+                episode_return: Some(self.ret as f64),
+                min_obstacle_dist: Some(self.min_obstacle_seen as f64),
+                min_uav_dist: self
+                    .min_uav_seen
+                    .is_finite()
+                    .then_some(self.min_uav_seen as f64),
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::astar::AstarOptions;
+    use crate::grid::{Dims, Grid};
+    use crate::scenario::Scenario;
+
+    /// Two UAVs on an empty 6x6x6 grid: 0 goes (1,1,1) → (4,1,1), 1 goes (1,3,1) → (1,3,4).
+    fn inst() -> Arc<Instance> {
+        let sc = Scenario {
+            starts: vec![Pos::new(1, 1, 1), Pos::new(1, 3, 1)],
+            targets: vec![Pos::new(4, 1, 1), Pos::new(1, 3, 4)],
+        };
+        Arc::new(
+            Instance::from_parts(Grid::empty(Dims::cube(6)), sc, AstarOptions::default()).unwrap(),
+        )
+    }
+
+    fn env(cfg: &EnvConfig) -> Env {
+        Env::new(cfg, inst(), true).unwrap()
+    }
+
+    const PX: u8 = 0;
+    const MX: u8 = 1;
+    const PY: u8 = 2;
+    const PZ: u8 = 4;
+    const STAY: u8 = 6;
+
+    #[test]
+    fn reaching_targets_succeeds_with_bonuses() {
+        let cfg = EnvConfig::default();
+        let mut e = env(&cfg);
+        let mut last = StepInfo::default();
+        for _ in 0..3 {
+            last = e.step(&[PX, PZ]).unwrap();
+        }
+        assert!(last.terminated && !last.truncated);
+        assert_eq!(last.terms.arrival, 2.0 * cfg.reward.arrival_bonus);
+        assert_eq!(last.terms.success, cfg.reward.success_bonus);
+        assert_eq!(e.outcome(), Some(Outcome::Success));
+        let st = e.stats(0);
+        assert_eq!((st.steps, st.arrived), (3, 2));
+        assert_eq!(st.path_lengths, vec![3.0, 3.0]);
+        // After the end nothing moves and the reward is zero.
+        assert_eq!(e.step(&[MX, MX]).unwrap(), StepInfo::default());
+        assert_eq!(e.positions(), &[Pos::new(4, 1, 1), Pos::new(1, 3, 4)]);
+        let tr = e.episode_trajectory(5);
+        assert_eq!(tr.paths[0].len(), 4);
+        assert_eq!(tr.instance, 5);
+    }
+
+    #[test]
+    fn collision_terminates_or_is_cancelled() {
+        let cfg = EnvConfig::default();
+        let mut e = env(&cfg);
+        // Both UAVs move into (1,2,1).
+        let info = e.step(&[PY, 3]).unwrap();
+        assert!(info.terminated && info.collisions == 1);
+        assert_eq!(info.terms.collision, -cfg.reward.collision_penalty);
+        assert_eq!(e.outcome(), Some(Outcome::Collision));
+
+        let soft = EnvConfig {
+            terminate_on_collision: false,
+            ..EnvConfig::default()
+        };
+        let mut e = env(&soft);
+        let info = e.step(&[PY, 3]).unwrap();
+        assert!(!info.terminated && !info.truncated);
+        assert_eq!(
+            e.positions(),
+            &[Pos::new(1, 1, 1), Pos::new(1, 3, 1)],
+            "moves cancelled"
+        );
+        // Both then reach their targets, but after a collision the mission has failed.
+        for _ in 0..3 {
+            e.step(&[PX, PZ]).unwrap();
+        }
+        assert!(e.is_done());
+        assert_eq!(e.outcome(), Some(Outcome::Collision));
+    }
+
+    #[test]
+    fn time_and_distance_limits_truncate() {
+        let cfg = EnvConfig {
+            max_steps: 2,
+            ..EnvConfig::default()
+        };
+        let mut e = env(&cfg);
+        assert!(!e.step(&[STAY, STAY]).unwrap().truncated);
+        let info = e.step(&[STAY, STAY]).unwrap();
+        assert!(info.truncated && !info.terminated);
+        assert_eq!(e.outcome(), Some(Outcome::Timeout));
+        let cfg = EnvConfig {
+            d_lmax: Some(1.5),
+            ..EnvConfig::default()
+        };
+        let mut e = env(&cfg);
+        e.step(&[PX, STAY]).unwrap();
+        assert!(e.step(&[PX, STAY]).unwrap().truncated);
+    }
+
+    #[test]
+    fn observation_fields() {
+        let cfg = EnvConfig::default();
+        let mut e = env(&cfg);
+        e.step(&[PX, STAY]).unwrap();
+        let l = *e.layout();
+        let mut o = vec![f32::NAN; 2 * l.obs_dim];
+        e.write_obs(&mut o);
+        let a = &o[..l.obs_dim];
+        // UAV 0 at (2,1,1) in a 6³ grid: ext = 5.
+        assert_eq!(&a[l.pos..l.pos + 3], &[0.4, 0.2, 0.2]);
+        assert_eq!(&a[l.target..l.target + 3], &[0.8, 0.2, 0.2]);
+        assert_eq!(&a[l.rel_target..l.rel_target + 3], &[0.4, 0.0, 0.0]);
+        assert_eq!(a[l.arrived], 0.0);
+        // Boundary distance 2 (y = -1 and z = -1 are 2 away): 2/3.
+        assert!((a[l.obstacle_dist] - 2.0 / 3.0).abs() < 1e-6);
+        // Clearance +x: (3,1,1),(4,1,1),(5,1,1) free → 3/3; −x: (1,1,1),(0,1,1) → 2/3; −y: 1/3.
+        assert_eq!(a[l.clearance], 1.0);
+        assert!((a[l.clearance + 1] - 2.0 / 3.0).abs() < 1e-6);
+        assert!((a[l.clearance + 3] - 1.0 / 3.0).abs() < 1e-6);
+        // UAV 1 at (1,3,1): offset (−1, 2, 0), distance √5 ≤ 3: visible.
+        let other = &a[l.others..l.others + 5];
+        assert_eq!(other[0], 1.0);
+        assert_eq!(&other[1..4], &[-1.0 / 3.0, 2.0 / 3.0, 0.0]);
+        assert!((other[4] - 5f32.sqrt() / 3.0).abs() < 1e-6);
+        assert_eq!(&a[l.agent_id..l.agent_id + 2], &[1.0, 0.0]);
+        assert_eq!(a[l.last_action + PX as usize], 1.0);
+        assert_eq!(a[l.last_action..l.last_action + 7].iter().sum::<f32>(), 1.0);
+        // Prior: first node ahead is (3,1,1); mask set.
+        assert_eq!(&a[l.prior..l.prior + 3], &[1.0 / 3.0, 0.0, 0.0]);
+        assert_eq!(a[l.prior + 4], 1.0);
+        assert!(o.iter().all(|v| v.is_finite()));
+        let mut s = vec![f32::NAN; l.state_dim];
+        e.write_state(&mut s);
+        assert!(s.iter().all(|v| v.is_finite()));
+        assert_eq!(s[l.state_dim - 1], 1.0 / 200.0);
+        // No-Prior: shorter observation, same leading fields.
+        let np = EnvConfig {
+            prior: crate::config::PriorConfig {
+                enabled: false,
+                k: 8,
+            },
+            ..EnvConfig::default()
+        };
+        let e2 = Env::new(&np, inst(), false).unwrap();
+        assert_eq!(e2.layout().obs_dim, l.obs_dim - 5 * 8);
+    }
+
+    #[test]
+    fn avail_masks() {
+        let mut e = env(&EnvConfig::default());
+        let mut av = vec![0.0; 14];
+        e.write_avail(&mut av);
+        assert!(av.iter().all(|&v| v == 1.0));
+        let cfg = EnvConfig {
+            mask_blocked_moves: true,
+            ..EnvConfig::default()
+        };
+        let mut e2 = Env::new(&cfg, inst(), false).unwrap();
+        e2.step(&[MX, STAY]).unwrap();
+        e2.write_avail(&mut av);
+        assert_eq!(av[MX as usize], 0.0, "x = 0 face");
+        for _ in 0..3 {
+            e.step(&[PX, STAY]).unwrap();
+        }
+        e.write_avail(&mut av);
+        assert_eq!(
+            &av[..7],
+            &[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            "arrived UAV can only stay"
+        );
+        assert!(e.step(&[9, 0]).is_err());
+        assert!(e.step(&[0]).is_err());
+    }
+}

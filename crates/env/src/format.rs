@@ -1,0 +1,354 @@
+//! The suite file: a versioned JSON export of an evaluation suite (maps, scenarios, reference
+//! paths), so that anyone can re-run or verify our numbers without this code. Schema in
+//! docs/FORMATS.md (format `pgl-qmix-suite`, version [`SUITE_VERSION`]). Also the shared JSON
+//! helpers (atomic write, read) and the suite fingerprint that trajectory files refer to.
+//!
+//! Maps are run-length encoded over the flat index order `x + nx·(y + ny·z)`: `obstacles_rle`
+//! alternates run lengths of free and obstacle voxels, starting with free (possibly 0), and
+//! sums to `nx·ny·nz`.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::error::EnvError;
+use crate::grid::{Dims, Grid, Pos};
+use crate::scenario::Scenario;
+use crate::world::{Instance, Suite, WorldConfig};
+
+/// The `format` tag of a suite file.
+pub const SUITE_FORMAT: &str = "pgl-qmix-suite";
+/// The version this build writes and reads. Bump it whenever generation changes (then the
+/// same `(size, seed)` would give other maps).
+pub const SUITE_VERSION: u32 = 1;
+
+/// One instance in a suite file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InstanceRecord {
+    /// Position in the suite.
+    pub index: usize,
+    /// The instance seed it was generated from.
+    pub seed: Option<u64>,
+    /// `[nx, ny, nz]`.
+    pub dims: [usize; 3],
+    /// Run lengths, alternating free / obstacle, starting with free.
+    pub obstacles_rle: Vec<u32>,
+    pub starts: Vec<[i32; 3]>,
+    pub targets: Vec<[i32; 3]>,
+    /// A* path per UAV, start and target included.
+    pub ref_paths: Vec<Vec<[i32; 3]>>,
+}
+
+/// A whole suite file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SuiteFile {
+    pub format: String,
+    pub version: u32,
+    pub size: usize,
+    pub seed: u64,
+    pub count: usize,
+    /// The world config the suite was generated with.
+    pub world: WorldConfig,
+    /// [`fingerprint`] of the instances, 16 hex digits.
+    pub fingerprint: String,
+    pub instances: Vec<InstanceRecord>,
+}
+
+/// Run-length encoding of a grid (see the module doc).
+pub fn rle_encode(grid: &Grid) -> Vec<u32> {
+    let mut out = Vec::new();
+    let mut current = false;
+    let mut run = 0u32;
+    for &b in grid.blocked() {
+        if b == current {
+            run += 1;
+        } else {
+            out.push(run);
+            current = b;
+            run = 1;
+        }
+    }
+    out.push(run);
+    out
+}
+
+/// Inverse of [`rle_encode`]; errors when the runs do not sum to the grid size.
+pub fn rle_decode(dims: Dims, runs: &[u32]) -> Result<Grid, EnvError> {
+    let mut blocked = Vec::with_capacity(dims.len());
+    let mut current = false;
+    for &r in runs {
+        if blocked.len() + r as usize > dims.len() {
+            break;
+        }
+        blocked.extend(std::iter::repeat(current).take(r as usize));
+        current = !current;
+    }
+    let total: u64 = runs.iter().map(|&r| r as u64).sum();
+    if total != dims.len() as u64 {
+        return Err(EnvError::BadFile {
+            format: SUITE_FORMAT,
+            reason: format!(
+                "obstacle runs sum to {total}, grid has {} voxels",
+                dims.len()
+            ),
+        });
+    }
+    Ok(Grid::from_blocked(dims, blocked).expect("length checked"))
+}
+
+/// FNV-1a 64 over each instance's dims, occupancy, starts and targets, in suite order: two
+/// suites with the same fingerprint pose the same problems.
+pub fn fingerprint(instances: &[Instance]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for inst in instances {
+        let d = inst.dims();
+        for n in [d.nx, d.ny, d.nz] {
+            eat(&(n as u64).to_le_bytes());
+        }
+        for &b in inst.grid.blocked() {
+            eat(&[b as u8]);
+        }
+        for p in inst.scenario.starts.iter().chain(&inst.scenario.targets) {
+            for c in p.to_array() {
+                eat(&c.to_le_bytes());
+            }
+        }
+    }
+    format!("{h:016x}")
+}
+
+fn arr(ps: &[Pos]) -> Vec<[i32; 3]> {
+    ps.iter().map(|p| p.to_array()).collect()
+}
+
+fn pos(ps: &[[i32; 3]]) -> Vec<Pos> {
+    ps.iter().map(|&a| Pos::from(a)).collect()
+}
+
+impl SuiteFile {
+    /// The file for `suite` and its generated `instances`.
+    pub fn new(suite: &Suite, instances: &[Instance]) -> Self {
+        let records = instances
+            .iter()
+            .enumerate()
+            .map(|(index, inst)| {
+                let d = inst.dims();
+                InstanceRecord {
+                    index,
+                    seed: inst.seed,
+                    dims: [d.nx, d.ny, d.nz],
+                    obstacles_rle: rle_encode(&inst.grid),
+                    starts: arr(&inst.scenario.starts),
+                    targets: arr(&inst.scenario.targets),
+                    ref_paths: inst.ref_paths.iter().map(|p| arr(p)).collect(),
+                }
+            })
+            .collect();
+        Self {
+            format: SUITE_FORMAT.into(),
+            version: SUITE_VERSION,
+            size: suite.size,
+            seed: suite.seed,
+            count: instances.len(),
+            world: suite.world.clone(),
+            fingerprint: fingerprint(instances),
+            instances: records,
+        }
+    }
+
+    /// Generates the suite and builds its file.
+    pub fn generate(suite: &Suite) -> Result<Self, EnvError> {
+        Ok(Self::new(suite, &suite.instances()?))
+    }
+
+    /// The reference a trajectory file records for this suite.
+    pub fn suite_ref(&self) -> crate::trajectory::SuiteRef {
+        crate::trajectory::SuiteRef {
+            size: self.size,
+            seed: self.seed,
+            count: self.count,
+            fingerprint: self.fingerprint.clone(),
+        }
+    }
+
+    /// The suite this file describes.
+    pub fn suite(&self) -> Suite {
+        Suite {
+            size: self.size,
+            seed: self.seed,
+            count: self.count,
+            world: self.world.clone(),
+        }
+    }
+
+    /// Decodes and checks every instance: format, version, counts, runs, positions free,
+    /// reference paths valid (adjacent free steps from start to target), fingerprint.
+    pub fn to_instances(&self) -> Result<Vec<Instance>, EnvError> {
+        let bad = |reason: String| EnvError::BadFile {
+            format: SUITE_FORMAT,
+            reason,
+        };
+        if self.format != SUITE_FORMAT {
+            return Err(EnvError::BadFormat {
+                expected: SUITE_FORMAT,
+                found: self.format.clone(),
+            });
+        }
+        if self.version != SUITE_VERSION {
+            return Err(EnvError::BadVersion {
+                format: SUITE_FORMAT,
+                found: self.version,
+                supported: SUITE_VERSION,
+            });
+        }
+        if self.instances.len() != self.count {
+            return Err(bad(format!(
+                "count {} but {} instances",
+                self.count,
+                self.instances.len()
+            )));
+        }
+        let mut out = Vec::with_capacity(self.count);
+        for (k, r) in self.instances.iter().enumerate() {
+            let dims = Dims::new(r.dims[0], r.dims[1], r.dims[2]);
+            crate::error::check_dims(dims)?;
+            let grid = rle_decode(dims, &r.obstacles_rle)?;
+            let scenario = Scenario {
+                starts: pos(&r.starts),
+                targets: pos(&r.targets),
+            };
+            if scenario.starts.len() != scenario.targets.len()
+                || r.ref_paths.len() != scenario.starts.len()
+            {
+                return Err(bad(format!(
+                    "instance {k}: {} starts, {} targets, {} reference paths",
+                    r.starts.len(),
+                    r.targets.len(),
+                    r.ref_paths.len()
+                )));
+            }
+            let ref_paths: Vec<Vec<Pos>> = r.ref_paths.iter().map(|p| pos(p)).collect();
+            for (i, p) in ref_paths.iter().enumerate() {
+                let ok = p.first() == Some(&scenario.starts[i])
+                    && p.last() == Some(&scenario.targets[i])
+                    && p.iter().all(|&q| grid.is_free(q))
+                    && p.windows(2).all(|w| w[0].manhattan(w[1]) == 1);
+                if !ok {
+                    return Err(bad(format!("instance {k}: reference path {i} is not a free 6-connected path from start to target")));
+                }
+            }
+            for (what, ps) in [("start", &scenario.starts), ("target", &scenario.targets)] {
+                if let Some(&p) = ps.iter().find(|&&p| !grid.is_free(p)) {
+                    return Err(EnvError::NotFree { what, pos: p });
+                }
+            }
+            let distance = crate::distance::DistanceField::new(&grid);
+            out.push(Instance {
+                grid,
+                distance,
+                scenario,
+                ref_paths,
+                seed: r.seed,
+            });
+        }
+        let fp = fingerprint(&out);
+        if fp != self.fingerprint {
+            return Err(bad(format!(
+                "fingerprint {fp} of the decoded instances differs from the recorded {}",
+                self.fingerprint
+            )));
+        }
+        Ok(out)
+    }
+
+    pub fn write(&self, path: &Path) -> Result<(), EnvError> {
+        write_json_atomic(path, self)
+    }
+
+    pub fn read(path: &Path) -> Result<Self, EnvError> {
+        read_json(path)
+    }
+}
+
+/// Serialises `value` to `path` via a temporary file in the same directory and a rename, so
+/// readers never see a half-written file.
+pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), EnvError> {
+    let io = |source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let bytes = serde_json::to_vec(value)?;
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(&bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Reads and parses a JSON file.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, EnvError> {
+    let bytes = std::fs::read(path).map_err(|source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(serde_json::from_slice(&bytes)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rle_round_trip() {
+        let mut g = Grid::empty(Dims::new(4, 3, 2));
+        assert_eq!(rle_encode(&g), vec![24]);
+        g.set_blocked(Pos::new(0, 0, 0), true);
+        g.set_blocked(Pos::new(3, 2, 1), true);
+        let r = rle_encode(&g);
+        assert_eq!(r, vec![0, 1, 22, 1]);
+        assert_eq!(rle_decode(g.dims(), &r).unwrap(), g);
+        assert!(rle_decode(g.dims(), &[3, 1]).is_err());
+        assert!(rle_decode(g.dims(), &[30]).is_err());
+    }
+
+    #[test]
+    fn suite_round_trip_and_tamper_detection() {
+        let suite = Suite::new(10, 3, 3);
+        let insts = suite.instances().unwrap();
+        let file = SuiteFile::new(&suite, &insts);
+        let json = serde_json::to_string(&file).unwrap();
+        let back: SuiteFile = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, file);
+        assert_eq!(back.to_instances().unwrap(), insts);
+        assert_eq!(back.suite(), suite);
+        let mut bad = back.clone();
+        bad.instances[0].starts[0][0] += 1;
+        assert!(bad.to_instances().is_err());
+        let mut bad = back.clone();
+        bad.version = 2;
+        assert!(matches!(
+            bad.to_instances(),
+            Err(EnvError::BadVersion { .. })
+        ));
+        let mut bad = back;
+        bad.fingerprint = "0".repeat(16);
+        assert!(bad.to_instances().is_err());
+    }
+}

@@ -1,0 +1,159 @@
+//! The A* prior of PGL-QMIX (Section 3 of the paper): from the reference path P_ref^i planned
+//! at reset, the visible segment Ω_t^(i) = { P_j : ‖P_j − p_i(t)‖ ≤ r_o } and the score of each
+//! node
+//!
+//! ```text
+//! ω_j = (d_o(P_j) + min_k d_u(P_j)) / (d_ref(P_j) + d_g(P_j) + 1)
+//! ```
+//!
+//! with, in voxels: `d_o(P_j)` the distance from the node to the nearest obstacle (distance
+//! field, boundary counted), `min_k d_u(P_j)` the distance from the node to the nearest other
+//! UAV, `d_ref(P_j) = ‖p_i − P_j‖` the distance from the UAV to the node and
+//! `d_g(P_j) = ‖P_j − TA_i‖` the distance from the node to the UAV's target. Both numerator
+//! terms are capped at r_o: the UAV perceives nothing farther (partial observability), and
+//! only other UAVs within r_o of the UAV itself count (invisible ones contribute r_o). Hence
+//! `0 ≤ ω ≤ 2 r_o`.
+//!
+//! The prior vector of a UAV holds K entries of [`PRIOR_ENTRY`] floats, ordered along the path
+//! starting from the first node ahead: the node nearest to the UAV (ties: the later one), or
+//! the next one when the UAV stands on it. Only visible nodes at or after that point are used,
+//! the first K of them; the remaining entries are zero with mask 0.
+
+use crate::distance::DistanceField;
+use crate::grid::Pos;
+
+/// Floats per prior entry: `[dx/r_o, dy/r_o, dz/r_o, ω/(2 r_o), mask]`.
+pub const PRIOR_ENTRY: usize = 5;
+
+/// The paper's score ω for one node, from its four distances (see the module doc).
+#[inline]
+pub fn omega(d_o: f32, d_u: f32, d_ref: f32, d_g: f32) -> f32 {
+    (d_o + d_u) / (d_ref + d_g + 1.0)
+}
+
+/// Index of the first path node "ahead" of `p`: the nearest node (ties: the later one), plus one
+/// when the UAV stands on it (unless it is the last node).
+pub fn first_ahead(path: &[Pos], p: Pos) -> usize {
+    let mut best = 0usize;
+    let mut best_d = i64::MAX;
+    for (j, &q) in path.iter().enumerate() {
+        let d = q.dist2(p);
+        if d <= best_d {
+            best_d = d;
+            best = j;
+        }
+    }
+    if best_d == 0 && best + 1 < path.len() {
+        best + 1
+    } else {
+        best
+    }
+}
+
+/// Everything the prior of one UAV needs at one step.
+pub struct PriorInput<'a> {
+    pub path: &'a [Pos],
+    pub pos: Pos,
+    pub target: Pos,
+    /// Positions of all UAVs; `uavs[me] == pos`. Only the others within r_o of `pos` count.
+    pub uavs: &'a [Pos],
+    pub me: usize,
+    pub distance: &'a DistanceField,
+    pub r_o: f32,
+}
+
+/// Writes the K-entry prior vector into `out` (`out.len() == K * PRIOR_ENTRY`); returns the
+/// number of valid entries.
+pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
+    out.fill(0.0);
+    let k_max = out.len() / PRIOR_ENTRY;
+    let r = inp.r_o;
+    let r2 = r * r;
+    let mut k = 0;
+    let start = first_ahead(inp.path, inp.pos);
+    for &node in &inp.path[start..] {
+        if k == k_max {
+            break;
+        }
+        let d2 = node.dist2(inp.pos) as f32;
+        if d2 > r2 {
+            continue;
+        }
+        let d_o = inp.distance.get(node).min(r);
+        let mut d_u = r;
+        for (k, &o) in inp.uavs.iter().enumerate() {
+            if k != inp.me && o.dist2(inp.pos) as f32 <= r2 {
+                d_u = d_u.min(node.dist(o));
+            }
+        }
+        let d_ref = d2.sqrt();
+        let d_g = node.dist(inp.target);
+        let e = &mut out[k * PRIOR_ENTRY..(k + 1) * PRIOR_ENTRY];
+        e[0] = (node.x - inp.pos.x) as f32 / r;
+        e[1] = (node.y - inp.pos.y) as f32 / r;
+        e[2] = (node.z - inp.pos.z) as f32 / r;
+        e[3] = omega(d_o, d_u, d_ref, d_g) / (2.0 * r);
+        e[4] = 1.0;
+        k += 1;
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Dims, Grid};
+
+    #[test]
+    fn omega_hand_computed() {
+        // d_o = 2, d_u = 3, d_ref = 1, d_g = 4: (2 + 3) / (1 + 4 + 1) = 5/6.
+        assert!((omega(2.0, 3.0, 1.0, 4.0) - 5.0 / 6.0).abs() < 1e-6);
+        // On the UAV itself at its target: (d_o + d_u) / 1.
+        assert_eq!(omega(1.0, 3.0, 0.0, 0.0), 4.0);
+        assert_eq!(omega(0.0, 0.0, 2.0, 5.0), 0.0);
+    }
+
+    #[test]
+    fn first_ahead_rules() {
+        let path: Vec<Pos> = (0..5).map(|x| Pos::new(x, 0, 0)).collect();
+        assert_eq!(first_ahead(&path, Pos::new(0, 0, 0)), 1);
+        assert_eq!(first_ahead(&path, Pos::new(2, 1, 0)), 2);
+        assert_eq!(first_ahead(&path, Pos::new(4, 0, 0)), 4);
+    }
+
+    #[test]
+    fn prior_vector_layout_and_values() {
+        // 9x9x9 empty grid, path along x at y = z = 4, UAV on node 2, target at node 8.
+        let g = Grid::empty(Dims::cube(9));
+        let df = DistanceField::new(&g);
+        let path: Vec<Pos> = (0..9).map(|x| Pos::new(x, 4, 4)).collect();
+        // UAV 1 is visible (distance √5 ≤ 3); UAV 2 (distance 4) is not and must not count.
+        let uavs = [Pos::new(2, 4, 4), Pos::new(4, 5, 4), Pos::new(6, 4, 4)];
+        let inp = PriorInput {
+            path: &path,
+            pos: uavs[0],
+            target: Pos::new(8, 4, 4),
+            uavs: &uavs,
+            me: 0,
+            distance: &df,
+            r_o: 3.0,
+        };
+        let mut out = vec![9.0; 4 * PRIOR_ENTRY];
+        let n = write_prior(&inp, &mut out);
+        // Nodes 3, 4, 5 are ahead and within 3; the last entry is padding.
+        assert_eq!(n, 3);
+        let e = &out[..PRIOR_ENTRY];
+        assert_eq!(&e[..3], &[1.0 / 3.0, 0.0, 0.0]);
+        // Node (3,4,4): d_o = min(4, 3) = 3 (boundary 4 away), d_u = √2, d_ref = 1, d_g = 5.
+        let w = (3.0 + 2f32.sqrt()) / (1.0 + 5.0 + 1.0);
+        assert!((e[3] - w / 6.0).abs() < 1e-6);
+        assert_eq!(e[4], 1.0);
+        // Node (4,4,4): the other UAV is 1 away.
+        let w = (3.0 + 1.0) / (2.0 + 4.0 + 1.0);
+        assert!((out[PRIOR_ENTRY + 3] - w / 6.0).abs() < 1e-6);
+        // Node (5,4,4): UAV 2 is 1 away but invisible, so d_u = √2 from UAV 1.
+        let w = (3.0 + 2f32.sqrt()) / (3.0 + 3.0 + 1.0);
+        assert!((out[2 * PRIOR_ENTRY + 3] - w / 6.0).abs() < 1e-6);
+        assert!(out[3 * PRIOR_ENTRY..].iter().all(|&v| v == 0.0));
+    }
+}
