@@ -44,4 +44,11 @@ pub enum PlanError {
         needed: u32,
         limit: u32,
     },
+    #[error("instance {instance}: {source}")]
+    Instance {
+        instance: usize,
+        source: Box<PlanError>,
+    },
+    #[error("instance {instance} is not in the suite ({count} instances)")]
+    NoSuchInstance { instance: usize, count: usize },
 }

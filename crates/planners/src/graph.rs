@@ -6,8 +6,6 @@
 //! read-only by independent A*, space-time A*, prioritised planning, CBS and the brute-force
 //! reference. Flat arrays indexed by cell keep the per-node work to a few loads.
 
-use std::collections::VecDeque;
-
 use pgl_env::{Dims, Grid, Pos};
 
 /// A flat voxel index (`Dims::index`), the unit every search in this crate works in.
@@ -27,20 +25,36 @@ pub struct Graph {
 }
 
 impl Graph {
-    /// Builds the neighbour table of `grid` (O(voxels)).
+    /// Builds the neighbour table of `grid` (O(voxels), one pass in index order).
     pub fn new(grid: &Grid) -> Self {
         let dims = grid.dims();
-        let free: Vec<bool> = grid.blocked().iter().map(|&b| !b).collect();
+        let blocked = grid.blocked();
+        let free: Vec<bool> = blocked.iter().map(|&b| !b).collect();
         let mut nbrs = vec![[NONE; 6]; dims.len()];
-        for (i, slot) in nbrs.iter_mut().enumerate() {
-            if !free[i] {
-                continue;
-            }
-            let p = dims.pos(i);
-            for (k, a) in pgl_env::Action::MOVES.into_iter().enumerate() {
-                let q = p.step(a);
-                if grid.is_free(q) {
-                    slot[k] = dims.index(q) as Cell;
+        let (sx, sy) = (1usize, dims.nx);
+        let sz = dims.nx * dims.ny;
+        let mut i = 0usize;
+        for z in 0..dims.nz {
+            for y in 0..dims.ny {
+                for x in 0..dims.nx {
+                    if free[i] {
+                        // Same order as `Action::MOVES`: +x, -x, +y, -y, +z, -z.
+                        let cand = [
+                            (x + 1 < dims.nx).then(|| i + sx),
+                            (x > 0).then(|| i - sx),
+                            (y + 1 < dims.ny).then(|| i + sy),
+                            (y > 0).then(|| i - sy),
+                            (z + 1 < dims.nz).then(|| i + sz),
+                            (z > 0).then(|| i - sz),
+                        ];
+                        let slot = &mut nbrs[i];
+                        for (k, c) in cand.into_iter().enumerate() {
+                            if let Some(j) = c.filter(|&j| free[j]) {
+                                slot[k] = j as Cell;
+                            }
+                        }
+                    }
+                    i += 1;
                 }
             }
         }
@@ -97,15 +111,19 @@ impl GoalDistances {
     /// BFS from `target` (which must be a free cell of `graph`).
     pub fn new(graph: &Graph, target: Cell) -> Self {
         let mut dist = vec![NONE; graph.len()];
-        let mut queue = VecDeque::new();
+        // The queue is a flat array: every cell enters at most once.
+        let mut queue: Vec<Cell> = Vec::with_capacity(graph.len());
         dist[target as usize] = 0;
-        queue.push_back(target);
-        while let Some(c) = queue.pop_front() {
+        queue.push(target);
+        let mut head = 0;
+        while head < queue.len() {
+            let c = queue[head];
+            head += 1;
             let d = dist[c as usize] + 1;
-            for n in graph.neighbours(c) {
-                if dist[n as usize] == NONE {
+            for &n in &graph.nbrs[c as usize] {
+                if n != NONE && dist[n as usize] == NONE {
                     dist[n as usize] = d;
-                    queue.push_back(n);
+                    queue.push(n);
                 }
             }
         }

@@ -19,7 +19,9 @@ pub mod joint;
 pub mod mdd;
 pub mod prioritized;
 pub mod problem;
+pub mod solve;
 pub mod st_astar;
+pub mod validate;
 
 pub use cbs::{plan_cbs, CbsConfig};
 pub use error::PlanError;
@@ -27,3 +29,5 @@ pub use graph::{Cell, GoalDistances, Graph};
 pub use independent::plan_independent;
 pub use prioritized::{plan_prioritized, PpConfig, PriorityOrder};
 pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS, D_MIN};
+pub use solve::{episode, plan_suite, InstanceStats, Planner};
+pub use validate::{validate, validate_files, Report, ValidateConfig, ValidateError, Violation};

@@ -1,0 +1,96 @@
+//! Scaling table for docs/perf/planners.md: CBS (and PP, independent A*) on generated suites of
+//! several sizes and UAV counts. Prints one Markdown row per (size, UAVs): instances solved and
+//! proven optimal within the budget, total and worst CBS time, mean gap of the optimum over the
+//! independent lower bound, PP's success rate and its mean excess over the CBS optimum, and how
+//! often the independent A* paths already collide.
+//!
+//! `cargo run --release -p pgl-planners --example cbs_scaling -- [COUNT] [TIME_LIMIT_S] [SIZE:UAVS ...]`
+
+use std::time::Instant;
+
+use pgl_env::{Suite, WorldConfig};
+use pgl_planners::{
+    plan_cbs, plan_independent, plan_prioritized, CbsConfig, PpConfig, Problem, Status,
+    DEFAULT_MAX_STEPS,
+};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let count: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(128);
+    let limit: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10.0);
+    let mut cases: Vec<(usize, usize)> = args
+        .iter()
+        .skip(2)
+        .filter_map(|s| {
+            let (a, b) = s.split_once(':')?;
+            Some((a.parse().ok()?, b.parse().ok()?))
+        })
+        .collect();
+    if cases.is_empty() {
+        cases = vec![(20, 4), (30, 4), (40, 4), (20, 8), (20, 16)];
+    }
+    let cfg = CbsConfig {
+        time_limit_s: Some(limit),
+        ..CbsConfig::default()
+    };
+    println!(
+        "suite seed 7, {count} instances each, CBS budget {limit} s / {} nodes per instance",
+        cfg.max_nodes
+    );
+    println!();
+    println!("| size | UAVs | CBS optimal | CBS total s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (size, n) in cases {
+        let mut world = WorldConfig::cube(size);
+        world.scenario.n_uavs = n;
+        let insts = Suite::with_world(size, 7, count, world)
+            .instances()
+            .expect("suite generates");
+        let (mut optimal, mut total, mut worst) = (0usize, 0.0f64, 0.0f64);
+        let (mut soc_sum, mut lb_sum) = (0u64, 0u64);
+        let (mut pp_solved, mut pp_soc, mut pp_ref) = (0usize, 0u64, 0u64);
+        let mut collide = 0usize;
+        for inst in &insts {
+            let clock = Instant::now();
+            let pr = Problem::new(
+                &inst.grid,
+                &inst.scenario.starts,
+                &inst.scenario.targets,
+                DEFAULT_MAX_STEPS,
+            )
+            .expect("valid instance");
+            let out = plan_cbs(&pr, &cfg);
+            let dt = clock.elapsed().as_secs_f64();
+            total += dt;
+            worst = worst.max(dt);
+            let pp = plan_prioritized(&pr, &PpConfig::default());
+            if pp.stats.status == Status::Solved {
+                pp_solved += 1;
+            }
+            if out.stats.status == Status::Solved {
+                optimal += 1;
+                soc_sum += out.stats.soc.unwrap();
+                lb_sum += out.stats.soc_lb;
+                if let Some(s) = pp.stats.soc {
+                    pp_soc += s;
+                    pp_ref += out.stats.soc.unwrap();
+                }
+            }
+            if plan_independent(&pr).stats.status == Status::Collides {
+                collide += 1;
+            }
+        }
+        let ratio = |a: u64, b: u64| {
+            if b == 0 {
+                f64::NAN
+            } else {
+                a as f64 / b as f64
+            }
+        };
+        println!(
+            "| {size}³ | {n} | {optimal}/{count} | {total:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
+            ratio(soc_sum, lb_sum),
+            ratio(pp_soc, pp_ref),
+        );
+    }
+}
