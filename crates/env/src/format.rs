@@ -276,6 +276,70 @@ impl SuiteFile {
     pub fn read(path: &Path) -> Result<Self, EnvError> {
         read_json(path)
     }
+
+    /// Whether regenerating the suite from its `(size, seed, count, world)` with this build
+    /// gives exactly the recorded instances (same fingerprint).
+    pub fn regenerates(&self) -> Result<bool, EnvError> {
+        Ok(fingerprint(&self.suite().instances()?) == self.fingerprint)
+    }
+
+    /// Aggregate statistics of the recorded instances (no decoding of the distance field).
+    pub fn summary(&self) -> SuiteSummary {
+        let mut s = SuiteSummary {
+            instances: self.instances.len(),
+            ..SuiteSummary::default()
+        };
+        let mut paths = 0usize;
+        for r in &self.instances {
+            let len: u64 = r.obstacles_rle.iter().map(|&x| x as u64).sum();
+            let obst: u64 = r
+                .obstacles_rle
+                .iter()
+                .skip(1)
+                .step_by(2)
+                .map(|&x| x as u64)
+                .sum();
+            s.mean_density += obst as f64 / len.max(1) as f64;
+            s.uavs = s.uavs.max(r.starts.len());
+            for p in &r.ref_paths {
+                let moves = p.len().saturating_sub(1);
+                s.mean_ref_len += moves as f64;
+                s.max_ref_len = s.max_ref_len.max(moves);
+                s.min_ref_len = if paths == 0 {
+                    moves
+                } else {
+                    s.min_ref_len.min(moves)
+                };
+                paths += 1;
+            }
+        }
+        s.mean_density /= self.instances.len().max(1) as f64;
+        s.mean_ref_len /= paths.max(1) as f64;
+        s
+    }
+}
+
+/// What `pglqmix suite show` prints.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SuiteSummary {
+    pub instances: usize,
+    /// Most UAVs in one instance.
+    pub uavs: usize,
+    pub mean_density: f64,
+    /// Reference path lengths in moves.
+    pub mean_ref_len: f64,
+    pub min_ref_len: usize,
+    pub max_ref_len: usize,
+}
+
+impl std::fmt::Display for SuiteSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} instances, {} UAVs, mean obstacle density {:.3}, reference path length mean {:.2} (min {}, max {}) moves",
+            self.instances, self.uavs, self.mean_density, self.mean_ref_len, self.min_ref_len, self.max_ref_len
+        )
+    }
 }
 
 /// Serialises `value` to `path` via a temporary file in the same directory and a rename, so

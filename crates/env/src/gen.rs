@@ -32,6 +32,24 @@ pub enum ObstacleKind {
     Mixed,
 }
 
+impl std::str::FromStr for ObstacleKind {
+    type Err = EnvError;
+
+    /// Parses the snake_case names used in TOML and JSON: `urban`, `boxes`, `clutter`, `mixed`.
+    fn from_str(s: &str) -> Result<Self, EnvError> {
+        match s {
+            "urban" => Ok(Self::Urban),
+            "boxes" => Ok(Self::Boxes),
+            "clutter" => Ok(Self::Clutter),
+            "mixed" => Ok(Self::Mixed),
+            _ => Err(EnvError::config(
+                "map.kind",
+                format!("unknown obstacle kind `{s}` (urban, boxes, clutter, mixed)"),
+            )),
+        }
+    }
+}
+
 /// Everything that determines a map apart from the random stream.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

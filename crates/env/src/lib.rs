@@ -32,7 +32,9 @@ pub use config::{EnvConfig, PriorConfig, RewardConfig};
 pub use distance::DistanceField;
 pub use env::{Env, EpisodeStats, StepInfo};
 pub use error::EnvError;
-pub use format::{fingerprint, InstanceRecord, SuiteFile, SUITE_FORMAT, SUITE_VERSION};
+pub use format::{
+    fingerprint, InstanceRecord, SuiteFile, SuiteSummary, SUITE_FORMAT, SUITE_VERSION,
+};
 pub use gen::{generate_map, MapConfig, ObstacleKind};
 pub use grid::{Action, Dims, Grid, Pos};
 pub use obs::ObsLayout;

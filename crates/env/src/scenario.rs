@@ -39,6 +39,22 @@ pub enum Placement {
     Cross,
 }
 
+impl std::str::FromStr for Placement {
+    type Err = EnvError;
+
+    /// Parses `uniform` or `cross`.
+    fn from_str(s: &str) -> Result<Self, EnvError> {
+        match s {
+            "uniform" => Ok(Self::Uniform),
+            "cross" => Ok(Self::Cross),
+            _ => Err(EnvError::config(
+                "scenario.placement",
+                format!("unknown placement `{s}` (uniform, cross)"),
+            )),
+        }
+    }
+}
+
 /// Scenario parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
