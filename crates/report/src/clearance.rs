@@ -160,6 +160,28 @@ mod tests {
         assert!(none.clearance([1.0, 1.0, 1.0]).is_infinite());
     }
 
+    #[test]
+    fn equals_the_environment_distance_field_at_voxel_centres() {
+        let d = Dims::new(7, 6, 5);
+        let mut g = Grid::empty(d);
+        for i in (0..d.len()).filter(|i| (i * 37) % 11 == 0) {
+            g.set_blocked(d.pos(i), true);
+        }
+        for boundary in [true, false] {
+            let field = if boundary {
+                pgl_env::DistanceField::new(&g)
+            } else {
+                pgl_env::DistanceField::obstacles_only(&g)
+            };
+            let obs = Obstacles { grid: &g, boundary };
+            for i in 0..d.len() {
+                let p = d.pos(i);
+                let got = obs.clearance([p.x as f64, p.y as f64, p.z as f64]);
+                assert!((got - field.get(p) as f64).abs() < 1e-5, "{p:?}");
+            }
+        }
+    }
+
     proptest! {
         #[test]
         fn matches_brute_force_between_centres(

@@ -21,6 +21,13 @@ pub enum ReportError {
         #[source]
         source: serde_json::Error,
     },
+    /// A suite or trajectory file was rejected by the environment's format checks.
+    #[error("{path}: {source}")]
+    Env {
+        path: PathBuf,
+        #[source]
+        source: pgl_env::EnvError,
+    },
     /// `metrics.csv` lacks a column the metric needs.
     #[error("{path}: missing column `{column}`")]
     MissingColumn { path: PathBuf, column: String },

@@ -18,9 +18,13 @@ pub mod io;
 pub mod metrics_csv;
 pub mod path_table;
 pub mod paths;
+pub mod pipeline;
+pub mod plots;
 pub mod runs;
 pub mod stats;
+pub mod svg;
 pub mod tables;
+pub mod traj;
 
 pub use curve::{curve_metrics, CurveMetrics, CurveSpec};
 pub use error::{ReportError, Result};

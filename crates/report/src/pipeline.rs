@@ -1,0 +1,271 @@
+//! The two report jobs end to end, as library functions so that the CLI (`pglqmix report
+//! curves|paths`) only parses arguments: read the inputs, compute, write every artefact
+//! atomically into one output directory, and return the Markdown summary to print.
+//!
+//! `curves`: run directories → `curves.md` (Tables 2 and 3), `table2.csv`, `table3.csv`,
+//! `runs.csv`, and per grid `reward_<n>.svg`, `success_<n>.svg`.
+//! `paths`: suite + trajectory files (+ CBS reference) → `paths.md` (Table 4 smoothed and raw,
+//! optimality gap), `table4_smoothed.csv`, `table4_raw.csv`, `episodes.csv`, `gap.csv`, and
+//! `episode<k>_<algo>.svg` projections of one episode per algorithm.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::bspline::SmoothedPath;
+use crate::curve::CurveSpec;
+use crate::error::{ReportError, Result};
+use crate::gap::{gap_table, optimality_gap};
+use crate::io::write_atomic;
+use crate::metrics_csv::{RETURN_COLUMN, SUCCESS_COLUMN};
+use crate::path_table::{episodes_table, measure_set, table4, RouteKind};
+use crate::paths::PathOptions;
+use crate::plots::{curve_plot, trajectory_plot, Band, RouteView};
+use crate::runs::{group_runs, load_run, runs_table, table2, table3};
+use crate::tables::{display_name, Table};
+use crate::traj::{load_suite, load_trajectories};
+
+/// What a report job wrote.
+#[derive(Clone, Debug, Default)]
+pub struct ReportOutput {
+    /// The Markdown tables (also written to `curves.md` / `paths.md`).
+    pub markdown: String,
+    /// Every file written, in order.
+    pub files: Vec<PathBuf>,
+}
+
+impl ReportOutput {
+    fn write(&mut self, out: &Path, name: &str, content: &str) -> Result<()> {
+        let path = out.join(name);
+        write_atomic(&path, content.as_bytes())?;
+        self.files.push(path);
+        Ok(())
+    }
+
+    fn table(&mut self, out: &Path, stem: &str, t: &Table) -> Result<()> {
+        self.write(out, &format!("{stem}.csv"), &t.to_csv())
+    }
+}
+
+/// Expands the `--runs` arguments: a directory holding `metrics.csv` is a run; any other
+/// directory stands for its immediate subdirectories that are runs (sorted by name), so
+/// `--runs runs/` reports every run under `runs/`.
+pub fn expand_run_dirs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.join("metrics.csv").is_file() {
+            out.push(p.clone());
+            continue;
+        }
+        let entries = std::fs::read_dir(p).map_err(|e| ReportError::io(p, e))?;
+        let mut subs: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|d| d.join("metrics.csv").is_file())
+            .collect();
+        if subs.is_empty() {
+            return Err(ReportError::Empty(format!(
+                "{}: neither a run directory (no metrics.csv) nor a folder of runs",
+                p.display()
+            )));
+        }
+        subs.sort();
+        out.append(&mut subs);
+    }
+    Ok(out)
+}
+
+/// Tables 2 and 3 and the learning-curve figures from run directories.
+pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<ReportOutput> {
+    spec.validate()?;
+    let dirs = expand_run_dirs(runs)?;
+    let loaded = dirs
+        .iter()
+        .map(|d| load_run(d))
+        .collect::<Result<Vec<_>>>()?;
+    let groups = group_runs(&loaded, spec)?;
+    let mut o = ReportOutput::default();
+    let (t2, t3) = (table2(&groups, spec), table3(&groups, spec));
+    o.markdown = format!(
+        "# Learning curves\n\n{} run(s); definitions in docs/REPORT.md.\n\n{}\n{}",
+        loaded.len(),
+        t2.to_markdown(),
+        t3.to_markdown()
+    );
+    let md = o.markdown.clone();
+    o.write(out, "curves.md", &md)?;
+    o.table(out, "table2", &t2)?;
+    o.table(out, "table3", &t3)?;
+    o.table(out, "runs", &runs_table(&groups))?;
+
+    // One figure per grid, one band per algorithm (groups are already in paper order).
+    let mut by_grid: BTreeMap<Option<usize>, Vec<(Band, Band)>> = BTreeMap::new();
+    for g in &groups {
+        let pick = |col: &str| {
+            g.runs
+                .iter()
+                .map(|r| {
+                    let run = loaded
+                        .iter()
+                        .find(|l| l.dir == r.dir)
+                        .expect("grouped from loaded");
+                    let c = run.metrics.curve(col)?;
+                    Ok(match spec.max_step {
+                        Some(m) => c.truncated(m),
+                        None => c,
+                    })
+                })
+                .collect::<Result<Vec<_>>>()
+        };
+        let name = display_name(&g.algo);
+        if let (Some(r), Some(s)) = (
+            Band::from_curves(&name, &pick(RETURN_COLUMN)?),
+            Band::from_curves(&name, &pick(SUCCESS_COLUMN)?),
+        ) {
+            by_grid.entry(g.grid).or_default().push((r, s));
+        }
+    }
+    for (grid, bands) in by_grid {
+        let (suffix, label) = match grid {
+            Some(n) => (format!("_{n}"), format!(", {n}³")),
+            None => (String::new(), String::new()),
+        };
+        let (rew, suc): (Vec<Band>, Vec<Band>) = bands.into_iter().unzip();
+        let svg = curve_plot(
+            &rew,
+            &format!("Evaluation return{label}"),
+            "mean greedy return",
+            1.0,
+        );
+        o.write(out, &format!("reward{suffix}.svg"), &svg)?;
+        let svg = curve_plot(
+            &suc,
+            &format!("Evaluation success{label}"),
+            "success rate (%)",
+            100.0,
+        );
+        o.write(out, &format!("success{suffix}.svg"), &svg)?;
+    }
+    Ok(o)
+}
+
+/// Inputs of [`paths_report`].
+#[derive(Clone, Debug)]
+pub struct PathsRequest {
+    pub suite: PathBuf,
+    pub trajectories: Vec<PathBuf>,
+    /// CBS (or any reference planner) trajectories on the same suite, for the optimality gap.
+    pub reference: Option<PathBuf>,
+    pub out: PathBuf,
+    pub options: PathOptions,
+    /// Measure failed episodes too (default: successful ones only).
+    pub include_failed: bool,
+    /// Episode (instance index) drawn for each algorithm; `None` draws nothing.
+    pub plot_episode: Option<usize>,
+}
+
+/// A file-name-safe version of a label.
+fn slug(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Table 4 (smoothed and raw), the optimality gap and the trajectory figures.
+pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
+    if req.trajectories.is_empty() {
+        return Err(ReportError::Empty("no trajectory files given".into()));
+    }
+    let suite = load_suite(&req.suite)?;
+    let sets = req
+        .trajectories
+        .iter()
+        .map(|t| load_trajectories(t, &suite))
+        .collect::<Result<Vec<_>>>()?;
+    let reference = req
+        .reference
+        .as_ref()
+        .map(|r| load_trajectories(r, &suite))
+        .transpose()?;
+    // The reference is a row of Table 4 too, unless it was also given as a trajectory file.
+    let mut measured_inputs: Vec<&crate::episodes::TrajectorySet> = sets.iter().collect();
+    if let (Some(r), Some(rp)) = (&reference, &req.reference) {
+        if !req.trajectories.contains(rp) {
+            measured_inputs.push(r);
+        }
+    }
+    let measured = measured_inputs
+        .iter()
+        .map(|s| measure_set(s, &suite.maps, &req.options, req.include_failed))
+        .collect::<Result<Vec<_>>>()?;
+
+    let mut o = ReportOutput::default();
+    let smooth = table4(&measured, RouteKind::Smoothed);
+    let raw = table4(&measured, RouteKind::Raw);
+    let mut md = format!(
+        "# Path quality on {} ({} instances, {}³)\n\nDefinitions in docs/REPORT.md; smoothing: \
+         clamped uniform cubic B-spline, {} samples per step.\n\n{}\n{}",
+        suite.path.display(),
+        suite.maps.len(),
+        suite.size,
+        req.options.samples_per_step,
+        smooth.to_markdown(),
+        raw.to_markdown()
+    );
+    o.table(&req.out, "table4_smoothed", &smooth)?;
+    o.table(&req.out, "table4_raw", &raw)?;
+    o.table(&req.out, "episodes", &episodes_table(&measured))?;
+    if let Some(r) = &reference {
+        let gaps = sets
+            .iter()
+            .map(|s| optimality_gap(s, r))
+            .collect::<Result<Vec<_>>>()?;
+        let t = gap_table(&gaps);
+        md.push('\n');
+        md.push_str(&t.to_markdown());
+        o.table(&req.out, "gap", &t)?;
+    }
+    o.markdown = md.clone();
+    o.write(&req.out, "paths.md", &md)?;
+
+    if let Some(k) = req.plot_episode {
+        let mut drawn = std::collections::BTreeSet::new();
+        for s in &measured_inputs {
+            let Some(e) = s.episode(k) else { continue };
+            if !drawn.insert(s.label.clone()) {
+                continue; // one figure per algorithm: the first file of its label
+            }
+            let smoothed: Vec<SmoothedPath> = e
+                .routes
+                .iter()
+                .filter_map(|r| {
+                    let f: Vec<[f64; 3]> = r
+                        .iter()
+                        .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+                        .collect();
+                    SmoothedPath::from_route(&f, req.options.samples_per_step)
+                })
+                .collect();
+            let views: Vec<RouteView> = e
+                .routes
+                .iter()
+                .zip(&smoothed)
+                .map(|(raw, smoothed)| RouteView { raw, smoothed })
+                .collect();
+            let outcome = if e.success { "success" } else { "failure" };
+            let title = format!("{}, instance {k} ({outcome})", display_name(&s.label));
+            let svg = trajectory_plot(&suite.maps[k], &views, &title);
+            o.write(
+                &req.out,
+                &format!("episode{k}_{}.svg", slug(&s.label)),
+                &svg,
+            )?;
+        }
+    }
+    Ok(o)
+}
