@@ -4,8 +4,9 @@
 //! documented, overridable field of [`CurveSpec`].
 //!
 //! With evaluations `(s_k, R_k)`, `k = 0..n−1` (env steps, mean greedy return):
-//! - **AUC** `= Σ_{k=1}^{n−1} (R_k + R_{k−1})/2 · Δ_k`, `Δ_k = s_k − s_{k−1}` in environment
-//!   steps (trapezoidal rule; unit: return × env steps). Tables print `AUC / 10⁴`.
+//! - **AUC** `= Σ_{k=1}^{n−1} (R_k + R_{k−1})/2 · Δ_k`, `Δ_k = (s_k − s_{k−1}) / u` with the
+//!   step unit `u` ([`CurveSpec::auc_step_unit`], default 1 env step; trapezoidal rule; unit:
+//!   return × u). Tables print `AUC / 10⁴`.
 //! - **Steady value** = mean of the last `⌈f·n⌉` evaluations (`f` = [`CurveSpec::steady_fraction`]).
 //! - **Convergence step** = the first `s_k` after which the centred moving average `m_j`
 //!   stays within `δ = tol·|S − m_0|` of the steady value `S` for every `j ≥ k` (a settling
@@ -33,6 +34,10 @@ pub struct CurveSpec {
     pub success_threshold: f64,
     /// Optional common horizon: evaluations after this many env steps are ignored.
     pub max_step: Option<f64>,
+    /// The unit of Δ in the AUC, in env steps (default 1). The paper does not state its Δ;
+    /// its magnitudes (AUC 16.9×10⁴ at a steady reward of 137.6 over 1.5×10⁵ steps) fit
+    /// Δ counted in hundreds of steps, i.e. `auc_step_unit = 100` (docs/REPORT.md).
+    pub auc_step_unit: f64,
 }
 
 impl Default for CurveSpec {
@@ -43,6 +48,7 @@ impl Default for CurveSpec {
             convergence_tolerance: 0.05,
             success_threshold: 0.8,
             max_step: None,
+            auc_step_unit: 1.0,
         }
     }
 }
@@ -71,6 +77,14 @@ impl CurveSpec {
                 name: "success_threshold",
                 value: self.success_threshold,
                 why: "must be finite",
+            });
+        }
+        let u = self.auc_step_unit;
+        if !(u.is_finite() && u > 0.0) {
+            return Err(ReportError::BadParameter {
+                name: "auc_step_unit",
+                value: u,
+                why: "must be a positive number of env steps",
             });
         }
         if let Some(m) = self.max_step {
@@ -162,7 +176,7 @@ pub struct CurveMetrics {
     pub evaluations: usize,
     /// Env steps of the last evaluation used.
     pub last_step: f64,
-    /// Trapezoidal AUC of the return curve, in return × env steps.
+    /// Trapezoidal AUC of the return curve, in return × [`CurveSpec::auc_step_unit`] steps.
     pub auc: f64,
     /// Mean return over the steady window.
     pub steady_return: f64,
@@ -190,7 +204,7 @@ pub fn curve_metrics(table: &MetricsTable, spec: &CurveSpec) -> Result<CurveMetr
     Ok(CurveMetrics {
         evaluations: ret.len(),
         last_step: ret.steps[ret.len() - 1],
-        auc: auc_trapezoid(&ret)?,
+        auc: auc_trapezoid(&ret)? / spec.auc_step_unit,
         steady_return: steady_mean(&ret, spec.steady_fraction)?,
         convergence_step: convergence_step(&ret, spec)?,
         first_success_step: first_reach_step(&succ, spec.success_threshold),
@@ -314,6 +328,11 @@ mod tests {
         assert_eq!(m.evaluations, 4);
         assert_eq!(m.last_step, 800.0);
         assert_eq!(m.auc, 200.0 + 600.0 + 800.0);
+        let per_hundred = CurveSpec {
+            auc_step_unit: 100.0,
+            ..spec
+        };
+        assert_eq!(curve_metrics(&t, &per_hundred).unwrap().auc, 16.0);
         assert_eq!(m.steady_return, 4.0);
         assert_eq!(m.convergence_step, Some(600.0));
         assert_eq!(m.first_success_step, Some(600.0));

@@ -185,9 +185,11 @@ pub fn table2(groups: &[RunGroup], spec: &CurveSpec) -> Table {
         t.rows.push(row);
     }
     t.notes = vec![
-        "AUC = Σ_k (R_k + R_{k−1})/2 · (s_k − s_{k−1}) over the evaluations (R: mean greedy \
-         return, s: env steps), in return × env steps, shown ÷ 10⁴."
-            .into(),
+        format!(
+            "AUC = Σ_k (R_k + R_{{k−1}})/2 · (s_k − s_{{k−1}})/u over the evaluations (R: mean \
+             greedy return, s: env steps, u = {} env step(s)), shown ÷ 10⁴.",
+            spec.auc_step_unit
+        ),
         format!(
             "Steady = mean of the last {:.0}% of evaluations. Convergence step = first \
              evaluation after which the centred moving average (±{} evaluations) stays within \

@@ -55,6 +55,9 @@ struct CurvesArgs {
     /// Ignore evaluations after this many environment steps (a common horizon).
     #[arg(long)]
     max_step: Option<f64>,
+    /// Unit of Δ in the AUC, in env steps (100 reproduces the paper's magnitudes).
+    #[arg(long, default_value_t = CurveSpec::default().auc_step_unit)]
+    auc_step_unit: f64,
 }
 
 #[derive(Args, Debug)]
@@ -105,6 +108,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 convergence_tolerance: a.tolerance,
                 success_threshold: a.success_threshold,
                 max_step: a.max_step,
+                auc_step_unit: a.auc_step_unit,
             };
             let o = curves_report(&a.runs, &spec, &a.out).context("report curves")?;
             show(&o);
