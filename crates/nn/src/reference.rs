@@ -480,3 +480,101 @@ impl ReferenceLearner {
         Ok(UpdateStats { loss, grad_norm })
     }
 }
+
+/// What [`dump_update`] wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DumpSummary {
+    /// Loss of the update.
+    pub loss: f32,
+    /// Gradient norm before clipping.
+    pub grad_norm: f32,
+    /// Files written, relative to the folder.
+    pub files: Vec<&'static str>,
+}
+
+/// Runs one reference update from seeded weights and batch and writes it to `dir` as
+/// safetensors (the format of docs/NN.md, checked by `scripts/torch_fixtures.py check DIR`):
+///
+/// - `weights.safetensors`: the weights before the update (online = target), PyTorch names;
+/// - `batch.safetensors`: `obs [T+1, B·N, OBS]`, `actions [T, B·N]` (I64), `rewards [T, B]`,
+///   `mask [T, B]`;
+/// - `result.safetensors`: `loss []`, `grad_norm []` (before clipping), `grad.<name>` (before
+///   clipping) and `after.<name>` (weights after clip + Adam).
+pub fn dump_update(
+    dir: &std::path::Path,
+    dims: ReferenceDims,
+    b: usize,
+    t: usize,
+    seed: u64,
+) -> Result<DumpSummary> {
+    use crate::io::{param_tensors, write_safetensors, NamedTensor};
+    std::fs::create_dir_all(dir).map_err(|source| NnError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    let batch = ReferenceBatch::random(dims, b, t, seed.wrapping_add(1));
+    let mut learner = ReferenceLearner::new(dims, ReferenceHyper::default(), seed)?;
+    let weights = param_tensors(&learner.online, false);
+    learner.online.zero_grad();
+    let loss = learner.net.loss_and_grad(
+        &mut learner.online,
+        &learner.target,
+        &batch,
+        learner.hyper.gamma,
+        &mut learner.ws,
+    )?;
+    let mut result = vec![
+        NamedTensor::f32("loss", &[], vec![loss]),
+        NamedTensor::f32("grad_norm", &[], vec![learner.online.grad_norm()]),
+    ];
+    for mut g in param_tensors(&learner.online, true) {
+        g.name = format!("grad.{}", g.name);
+        result.push(g);
+    }
+    let grad_norm = learner.online.clip_grad_norm(learner.hyper.clip)?;
+    learner.adam.step(&mut learner.online)?;
+    for mut a in param_tensors(&learner.online, false) {
+        a.name = format!("after.{}", a.name);
+        result.push(a);
+    }
+    let bn = b * dims.n_agents;
+    let batch_tensors = vec![
+        NamedTensor::f32("obs", &[t + 1, bn, dims.obs], batch.obs.clone()),
+        NamedTensor::i64(
+            "actions",
+            &[t, bn],
+            batch.actions.iter().map(|&a| a as i64).collect(),
+        ),
+        NamedTensor::f32("rewards", &[t, b], batch.rewards.clone()),
+        NamedTensor::f32("mask", &[t, b], batch.mask.clone()),
+    ];
+    let meta = |kind: &str| {
+        let mut m = std::collections::HashMap::new();
+        m.insert(
+            "format".to_string(),
+            format!("pgl-nn dump-update v1: {kind}"),
+        );
+        m.insert(
+            "hyper".to_string(),
+            "gamma=0.99 clip=10 adam(lr=5e-4, betas=(0.9, 0.999), eps=1e-8)".to_string(),
+        );
+        m.insert("seed".to_string(), seed.to_string());
+        Some(m)
+    };
+    write_safetensors(&dir.join("weights.safetensors"), &weights, meta("weights"))?;
+    write_safetensors(
+        &dir.join("batch.safetensors"),
+        &batch_tensors,
+        meta("batch"),
+    )?;
+    write_safetensors(&dir.join("result.safetensors"), &result, meta("result"))?;
+    Ok(DumpSummary {
+        loss,
+        grad_norm,
+        files: vec![
+            "weights.safetensors",
+            "batch.safetensors",
+            "result.safetensors",
+        ],
+    })
+}

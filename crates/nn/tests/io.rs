@@ -82,3 +82,35 @@ fn wrong_shapes_and_missing_tensors_are_errors() {
         Err(NnError::Io { .. })
     ));
 }
+
+#[test]
+fn dump_update_writes_a_consistent_update() {
+    use pgl_nn::reference::dump_update;
+    let dir = tempfile::tempdir().unwrap();
+    let (dims, _) = small();
+    let s = dump_update(dir.path(), dims, 3, 4, 5).unwrap();
+    let (w, _) = read_safetensors(&dir.path().join("weights.safetensors")).unwrap();
+    let (b, meta) = read_safetensors(&dir.path().join("batch.safetensors")).unwrap();
+    let (r, _) = read_safetensors(&dir.path().join("result.safetensors")).unwrap();
+    assert!(meta["format"].starts_with("pgl-nn dump-update v1"));
+    let get = |ts: &[NamedTensor], n: &str| ts.iter().find(|t| t.name == n).cloned().unwrap();
+    assert_eq!(get(&b, "obs").shape, vec![5, 3 * dims.n_agents, dims.obs]);
+    assert_eq!(get(&b, "actions").shape, vec![4, 3 * dims.n_agents]);
+    assert_eq!(get(&r, "loss").as_f32().unwrap(), &[s.loss]);
+    // Recompute the update from the dumped weights: same loss, gradients and step.
+    let mut l = ReferenceLearner::new(dims, ReferenceHyper::default(), 77).unwrap();
+    pgl_nn::io::load_params_from(&mut l.online, &w).unwrap();
+    l.target.copy_values_from(&l.online).unwrap();
+    let batch = ReferenceBatch::random(dims, 3, 4, 6);
+    assert_eq!(batch.obs, get(&b, "obs").as_f32().unwrap());
+    let stats = l.update(&batch).unwrap();
+    assert_eq!(stats.loss, s.loss);
+    for id in l.online.ids() {
+        let after = get(&r, &format!("after.{}", l.online.name(id)));
+        assert_eq!(l.online.value(id), after.as_f32().unwrap());
+        assert_eq!(
+            get(&r, &format!("grad.{}", l.online.name(id))).shape,
+            l.online.shape(id)
+        );
+    }
+}
