@@ -4,6 +4,7 @@
 //! run depends on. The resolved config is written into every run directory (`config.toml`).
 
 use crate::algo::Algo;
+use pgl_env::{Dims, EnvConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -72,7 +73,8 @@ pub struct TrainConfig {
     pub eval_interval: u64,
     /// The paper's protocol: evaluation on this many fixed maps, greedy, all batched.
     pub eval_count: usize,
-    /// Seed of the fixed evaluation suite (its stream is disjoint from the training maps).
+    /// Seed of the fixed evaluation suite (its stream is disjoint from the training maps). 7 is
+    /// also the default of `pglqmix suite export`, so the exported default suite is this one.
     pub eval_seed: u64,
     /// Table 1: LSTM hidden units (the prior LSTM of the agent and the mixing LSTM).
     pub lstm_hidden: usize,
@@ -86,6 +88,11 @@ pub struct TrainConfig {
     pub hypernet_hidden: usize,
     /// Save the `last` checkpoint every this many environment steps (and always at the end).
     pub checkpoint_interval: u64,
+    /// The environment (map, scenario, perception, collision rules, prior, reward). Table 1's
+    /// max episode length (200) lives here as `env.max_steps`. Three fields are decided by the
+    /// run, not by this table, see [`TrainConfig::env_config`]: the map size (`grid`), whether the
+    /// prior is on (`algo`), and the shaping discount (`gamma`).
+    pub env: EnvConfig,
 }
 
 impl Default for TrainConfig {
@@ -109,13 +116,14 @@ impl Default for TrainConfig {
             updates_per_episode: 0.25,
             eval_interval: 200,
             eval_count: 128,
-            eval_seed: 0,
+            eval_seed: 7,
             lstm_hidden: 128,
             fc_hidden: 128,
             gru_hidden: 64,
             qmix_embed: 32,
             hypernet_hidden: 64,
             checkpoint_interval: 10_000,
+            env: EnvConfig::default(),
         }
     }
 }
@@ -217,7 +225,24 @@ impl TrainConfig {
         if self.checkpoint_interval == 0 {
             return bad("checkpoint_interval", "must be positive");
         }
-        Ok(())
+        self.env_config()
+            .validate()
+            .map_err(|e| ConfigError::Invalid {
+                field: "env",
+                reason: e.to_string(),
+            })
+    }
+
+    /// The environment configuration of this run: `env` with the map set to the `grid`³ cube,
+    /// the prior switched on or off by the algorithm (No-Prior, QMIX and VDN see no prior), and
+    /// the potential-based shaping using the learner's discount (so that shaping leaves the
+    /// optimal policy unchanged).
+    pub fn env_config(&self) -> EnvConfig {
+        let mut env = self.env.clone();
+        env.world.map.dims = Dims::cube(self.grid);
+        env.prior.enabled = self.algo.spec().prior;
+        env.reward.gamma = self.gamma;
+        env
     }
 
     /// ε at `env_steps` environment transitions: linear from `epsilon_start` to `epsilon_min`
@@ -258,6 +283,10 @@ mod tests {
         assert_eq!(c.eval_interval, 200);
         assert_eq!(c.eval_count, 128);
         assert_eq!(c.grad_clip, 10.0);
+        assert_eq!(c.env.max_steps, 200, "Table 1: max episode length");
+        assert_eq!(c.env.perception_radius, 3.0);
+        assert_eq!(c.env.d_min, 1.0);
+        assert_eq!(c.env.world.scenario.n_uavs, 4);
         c.validate().unwrap();
     }
 
@@ -271,6 +300,21 @@ mod tests {
         assert_eq!(c.batch_episodes, 128);
         let back = TrainConfig::from_toml_str(&c.to_toml(), "round trip").unwrap();
         assert_eq!(back, c);
+    }
+
+    #[test]
+    fn env_config_follows_grid_algo_and_gamma() {
+        let c = TrainConfig::from_toml_str(
+            "algo = \"no-prior\"\ngrid = 30\ngamma = 0.95\n[env]\nmax_steps = 50\n",
+            "t",
+        )
+        .unwrap();
+        let e = c.env_config();
+        assert_eq!(e.world.map.dims, Dims::cube(30));
+        assert!(!e.prior.enabled);
+        assert_eq!(e.reward.gamma, 0.95);
+        assert_eq!(e.max_steps, 50);
+        assert!(TrainConfig::default().env_config().prior.enabled);
     }
 
     #[test]

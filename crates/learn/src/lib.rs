@@ -6,13 +6,17 @@
 
 pub mod agent;
 pub mod algo;
+pub mod checkpoint;
 pub mod config;
 pub mod error;
+pub mod evaluate;
 pub mod ff;
 pub mod mixers;
 pub mod q_learner;
 pub mod replay;
+pub mod rollout;
 pub mod rundir;
+pub mod trainer;
 
 pub use algo::{AgentKind, Algo, AlgoSpec, MixerKind};
 pub use config::{ConfigError, TrainConfig};

@@ -280,3 +280,101 @@ impl QLearner {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algo::Algo;
+    use crate::replay::{Episode, EpisodeShape, ReplayBuffer};
+    use rand::Rng;
+
+    /// A two-step chain per agent, data from a uniformly random policy. The observation is a
+    /// one-hot of the step, the agent id and the agent's previous action (the environment's
+    /// convention). The team reward, paid only at the last step, counts the agents that played
+    /// action `2 + i` at step 0 and then action 4: step 0 can only be learned by bootstrapping
+    /// through the mixer from step 1.
+    const OD: usize = 3 + 2 + 7;
+    fn chain_episode(rng: &mut ChaCha8Rng, n: usize) -> Episode {
+        let actions: Vec<u8> = (0..2 * n).map(|_| rng.gen_range(0..7)).collect();
+        let mut obs = vec![0.0; 3 * n * OD];
+        for t in 0..3 {
+            for i in 0..n {
+                let o = &mut obs[(t * n + i) * OD..(t * n + i + 1) * OD];
+                o[t] = 1.0;
+                o[3 + i] = 1.0;
+                if t > 0 {
+                    o[5 + actions[(t - 1) * n + i] as usize] = 1.0;
+                }
+            }
+        }
+        let r = (0..n)
+            .filter(|&i| actions[i] as usize == 2 + i && actions[n + i] == 4)
+            .count() as f32;
+        Episode {
+            len: 2,
+            obs,
+            state: vec![0.0; 3 * 2],
+            avail: vec![1; 3 * n * N_ACTIONS],
+            actions,
+            reward: vec![0.0, r],
+            terminated: true,
+        }
+    }
+
+    #[test]
+    fn every_variant_learns_a_delayed_reward_chain() {
+        let (n, od) = (2, OD);
+        let shape = EpisodeShape {
+            n_agents: n,
+            obs_dim: od,
+            state_dim: 2,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut buf = ReplayBuffer::new(4000, shape);
+        for _ in 0..4000 {
+            buf.push(chain_episode(&mut rng, n)).unwrap();
+        }
+        for algo in Algo::ALL {
+            let cfg = TrainConfig {
+                algo,
+                lstm_hidden: 16,
+                fc_hidden: 16,
+                gru_hidden: 16,
+                qmix_embed: 8,
+                hypernet_hidden: 8,
+                tau: 0.05,
+                lr: 3e-3,
+                ..TrainConfig::default()
+            };
+            let dims = NetDims {
+                n_agents: n,
+                obs_dim: od,
+                state_dim: 2,
+            };
+            let mut l = QLearner::new(algo.spec(), dims, &cfg, 1).unwrap();
+            for _ in 0..400 {
+                let b = buf.sample(64, &mut rng).unwrap();
+                l.update(&b, cfg.lr).unwrap();
+            }
+            // Acting greedily: step 0, then step 1 after the greedy step-0 actions.
+            let mut ep = chain_episode(&mut rng, n);
+            for i in 0..n {
+                let o = &mut ep.obs[(n + i) * od..(n + i + 1) * od];
+                o[5..].fill(0.0);
+                o[5 + 2 + i] = 1.0;
+            }
+            let mut st = l.initial_state(n);
+            let mut scratch = Vec::new();
+            for (t, want) in [(0usize, [2usize, 3]), (1, [4, 4])] {
+                let q = l
+                    .act_q(&ep.obs[t * n * od..(t + 1) * n * od], &mut st, &mut scratch)
+                    .unwrap();
+                for i in 0..n {
+                    let row = &q[i * 7..(i + 1) * 7];
+                    let best = (0..7).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap();
+                    assert_eq!(best, want[i], "{algo}: step {t} agent {i} q {row:?}");
+                }
+            }
+        }
+    }
+}

@@ -45,6 +45,32 @@ pub struct MetricsRow {
 }
 
 impl MetricsRow {
+    /// Parses a row written by [`MetricsRow::to_csv`] (extra trailing columns are ignored).
+    pub fn from_csv(line: &str) -> Option<Self> {
+        let v: Vec<&str> = line.trim().split(',').collect();
+        if v.len() < 14 {
+            return None;
+        }
+        let f = |i: usize| v[i].parse::<f64>().ok();
+        let u = |i: usize| v[i].parse::<u64>().ok();
+        Some(MetricsRow {
+            env_steps: u(0)?,
+            episodes: u(1)?,
+            updates: u(2)?,
+            wall_s: f(3)?,
+            epsilon: f(4)? as f32,
+            loss: f(5)? as f32,
+            eval_return_mean: f(6)?,
+            eval_return_std: f(7)?,
+            eval_success_rate: f(8)?,
+            eval_collision_rate: f(9)?,
+            eval_timeout_rate: f(10)?,
+            eval_path_len_mean: f(11)?,
+            eval_path_len_max: f(12)?,
+            eval_wall_s: f(13)?,
+        })
+    }
+
     /// The row in `METRICS_HEADER` order.
     pub fn to_csv(&self) -> String {
         format!(
@@ -244,30 +270,9 @@ pub fn read_metrics(root: &Path) -> Result<Vec<MetricsRow>, LearnError> {
     let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
     let mut rows = Vec::new();
     for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
-        let v: Vec<&str> = line.split(',').collect();
-        let bad =
-            || LearnError::Checkpoint(format!("bad metrics row in {}: {line}", path.display()));
-        if v.len() < 14 {
-            return Err(bad());
-        }
-        let f = |i: usize| v[i].parse::<f64>().map_err(|_| bad());
-        let u = |i: usize| v[i].parse::<u64>().map_err(|_| bad());
-        rows.push(MetricsRow {
-            env_steps: u(0)?,
-            episodes: u(1)?,
-            updates: u(2)?,
-            wall_s: f(3)?,
-            epsilon: f(4)? as f32,
-            loss: f(5)? as f32,
-            eval_return_mean: f(6)?,
-            eval_return_std: f(7)?,
-            eval_success_rate: f(8)?,
-            eval_collision_rate: f(9)?,
-            eval_timeout_rate: f(10)?,
-            eval_path_len_mean: f(11)?,
-            eval_path_len_max: f(12)?,
-            eval_wall_s: f(13)?,
-        });
+        rows.push(MetricsRow::from_csv(line).ok_or_else(|| {
+            LearnError::Checkpoint(format!("bad metrics row in {}: {line}", path.display()))
+        })?);
     }
     Ok(rows)
 }

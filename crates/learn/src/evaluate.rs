@@ -1,0 +1,305 @@
+//! Evaluation, the paper's protocol: a fixed suite of maps (128 by default, from a seed stream
+//! disjoint from the training maps), greedy actions, all episodes batched. It runs during
+//! training every `eval_interval` environment steps (one `metrics.csv` row each) and after it
+//! (`pglqmix eval`, writing trajectories for the validator).
+//!
+//! Only environments still running are fed to the network: as episodes end, their agent rows
+//! are dropped from the batch and the recurrent state is compacted, so a late step of a few
+//! slow episodes costs a few rows, not the whole suite.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use pgl_env::{
+    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, Outcome, Suite, SuiteFile, TrajectoryFile,
+};
+
+use crate::agent::AgentState;
+use crate::checkpoint;
+use crate::error::LearnError;
+use crate::q_learner::NetDims;
+use crate::q_learner::QLearner;
+use crate::replay::N_ACTIONS;
+use crate::rollout::greedy;
+
+/// Aggregates of one evaluation over the whole suite.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalResult {
+    pub episodes: usize,
+    pub return_mean: f64,
+    /// Population standard deviation of the episode returns.
+    pub return_std: f64,
+    /// Fraction of episodes in which every UAV reached its target without a collision.
+    pub success_rate: f64,
+    pub collision_rate: f64,
+    /// Fraction that hit the step (or flight-distance) limit.
+    pub timeout_rate: f64,
+    /// Mean flight path length per UAV over the successful episodes (NaN when none succeeded:
+    /// the path of a UAV that crashed or wandered is not a route).
+    pub path_len_mean: f64,
+    /// Longest UAV path over the successful episodes (NaN when none).
+    pub path_len_max: f64,
+    pub wall_s: f64,
+}
+
+/// The evaluation suite of a run, with a batched environment over it.
+#[derive(Debug)]
+pub struct Evaluator {
+    env: BatchEnv,
+    scratch: Vec<f32>,
+}
+
+impl Evaluator {
+    /// The default suite of a run: `count` instances of the `size`³ world with `seed`.
+    pub fn suite_for(cfg: &EnvConfig, size: usize, seed: u64, count: usize) -> Suite {
+        Suite::with_world(size, seed, count, cfg.world.clone())
+    }
+
+    /// An evaluator over the given instances (e.g. from a suite file).
+    pub fn new(cfg: &EnvConfig, instances: Vec<Instance>) -> Result<Self, LearnError> {
+        let env = BatchEnv::new_eval(cfg, instances).map_err(|e| LearnError::Env(e.to_string()))?;
+        Ok(Self {
+            env,
+            scratch: Vec::new(),
+        })
+    }
+
+    /// An evaluator over `suite`'s instances.
+    pub fn from_suite(cfg: &EnvConfig, suite: &Suite) -> Result<Self, LearnError> {
+        let instances = suite
+            .instances()
+            .map_err(|e| LearnError::Env(e.to_string()))?;
+        Self::new(cfg, instances)
+    }
+
+    /// Number of episodes per evaluation.
+    pub fn count(&self) -> usize {
+        self.env.n_envs()
+    }
+
+    /// Shape the network must accept: `(n_agents, obs_dim, state_dim)`.
+    pub fn dims(&self) -> (usize, usize, usize) {
+        (
+            self.env.n_agents(),
+            self.env.obs_dim(),
+            self.env.state_dim(),
+        )
+    }
+
+    /// Runs every episode of the suite greedily with the learner's online network.
+    pub fn run(&mut self, learner: &QLearner) -> Result<EvalResult, LearnError> {
+        let t0 = Instant::now();
+        self.env
+            .reset()
+            .map_err(|e| LearnError::Env(e.to_string()))?;
+        let (b, n, od) = (self.env.n_envs(), self.env.n_agents(), self.env.obs_dim());
+        let mut active: Vec<usize> = (0..b).collect();
+        let mut acting = learner.initial_state(b * n);
+        let mut obs = Vec::with_capacity(b * n * od);
+        let mut avail = Vec::with_capacity(b * n * N_ACTIONS);
+        let mut actions = vec![pgl_env::Action::Stay as u8; b * n];
+        while !active.is_empty() {
+            obs.clear();
+            avail.clear();
+            for &k in &active {
+                obs.extend_from_slice(&self.env.obs()[k * n * od..(k + 1) * n * od]);
+                avail.extend_from_slice(
+                    &self.env.avail()[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS],
+                );
+            }
+            let q = learner.act_q(&obs, &mut acting, &mut self.scratch)?; // [A·N, 7]
+            for (row_env, &k) in active.iter().enumerate() {
+                for i in 0..n {
+                    let r = row_env * n + i;
+                    actions[k * n + i] = greedy(
+                        &q[r * N_ACTIONS..(r + 1) * N_ACTIONS],
+                        &avail[r * N_ACTIONS..(r + 1) * N_ACTIONS],
+                    ) as u8;
+                }
+            }
+            self.env
+                .step(&actions)
+                .map_err(|e| LearnError::Env(e.to_string()))?;
+            let still: Vec<bool> = active
+                .iter()
+                .map(|&k| !self.env.envs()[k].is_done())
+                .collect();
+            if still.iter().any(|s| !s) {
+                acting = compact(&acting, &still, n);
+                active = active
+                    .iter()
+                    .zip(&still)
+                    .filter(|(_, &s)| s)
+                    .map(|(&k, _)| k)
+                    .collect();
+            }
+        }
+        let stats = self.env.drain_episodes();
+        Ok(summarise(&stats, t0.elapsed().as_secs_f64()))
+    }
+
+    /// The greedy trajectories of the last [`Evaluator::run`], one per instance.
+    pub fn trajectories(&self) -> Vec<EpisodeTrajectory> {
+        self.env.trajectories()
+    }
+}
+
+/// Where the weights of `dir` are: a checkpoint directory itself, or a run directory's
+/// `checkpoints/best` (preferred) or `checkpoints/last`.
+pub fn resolve_checkpoint(dir: &Path) -> Result<PathBuf, LearnError> {
+    if dir.join("model.safetensors").exists()
+        || dir.with_extension("old").join("model.safetensors").exists()
+    {
+        return Ok(dir.to_path_buf());
+    }
+    for name in ["best", "last"] {
+        let c = dir.join("checkpoints").join(name);
+        if c.join("model.safetensors").exists() {
+            return Ok(c);
+        }
+    }
+    Err(LearnError::Checkpoint(format!(
+        "{} is neither a checkpoint nor a run directory with checkpoints",
+        dir.display()
+    )))
+}
+
+/// Greedy evaluation of a checkpoint (or run directory) on a suite: the file `suite` when given
+/// (the documented suite JSON), otherwise the run's own evaluation suite. Returns the metrics and
+/// the trajectories in the format the planners and the validator share.
+pub fn evaluate_checkpoint(
+    dir: &Path,
+    suite: Option<&Path>,
+) -> Result<(EvalResult, TrajectoryFile), LearnError> {
+    let ck = resolve_checkpoint(dir)?;
+    let cfg = checkpoint::load_config(&ck)?;
+    let env_cfg = cfg.env_config();
+    let env_err = |e: pgl_env::EnvError| LearnError::Env(e.to_string());
+    let (instances, suite_ref) = match suite {
+        Some(path) => {
+            let file = SuiteFile::read(path).map_err(env_err)?;
+            let inst = file.to_instances().map_err(env_err)?;
+            (inst, file.suite_ref())
+        }
+        None => {
+            let s = Evaluator::suite_for(&env_cfg, cfg.grid, cfg.eval_seed, cfg.eval_count);
+            let inst = s.instances().map_err(env_err)?;
+            let r = s.suite_ref(&inst);
+            (inst, r)
+        }
+    };
+    let mut ev = Evaluator::new(&env_cfg, instances)?;
+    let (n_agents, obs_dim, state_dim) = ev.dims();
+    let dims = NetDims {
+        n_agents,
+        obs_dim,
+        state_dim,
+    };
+    let mut learner = QLearner::new(cfg.algo.spec(), dims, &cfg, cfg.seed)?;
+    checkpoint::load_weights(&ck, &mut learner)?;
+    let result = ev.run(&learner)?;
+    let file = TrajectoryFile::new(suite_ref, cfg.algo.name(), ev.trajectories());
+    Ok((result, file))
+}
+
+/// Keeps the state rows of the environments flagged in `keep` (`n` rows each).
+fn compact(s: &AgentState, keep: &[bool], n: usize) -> AgentState {
+    let pick = |v: &Vec<f32>| -> Vec<f32> {
+        if v.is_empty() {
+            return Vec::new();
+        }
+        let w = v.len() / keep.len();
+        keep.iter()
+            .enumerate()
+            .filter(|(_, &k)| k)
+            .flat_map(|(e, _)| v[e * w..(e + 1) * w].iter().copied())
+            .collect()
+    };
+    AgentState {
+        rows: keep.iter().filter(|&&k| k).count() * n,
+        h: pick(&s.h),
+        c: pick(&s.c),
+    }
+}
+
+/// The metrics of a set of finished episodes.
+pub fn summarise(stats: &[pgl_env::EpisodeStats], wall_s: f64) -> EvalResult {
+    let n = stats.len().max(1) as f64;
+    let returns: Vec<f64> = stats.iter().map(|s| s.episode_return as f64).collect();
+    let mean = returns.iter().sum::<f64>() / n;
+    let var = returns.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>() / n;
+    let rate = |o: Outcome| stats.iter().filter(|s| s.outcome == o).count() as f64 / n;
+    let paths: Vec<f64> = stats
+        .iter()
+        .filter(|s| s.outcome == Outcome::Success)
+        .flat_map(|s| s.path_lengths.iter().map(|&p| p as f64))
+        .collect();
+    let (path_mean, path_max) = if paths.is_empty() {
+        (f64::NAN, f64::NAN)
+    } else {
+        (
+            paths.iter().sum::<f64>() / paths.len() as f64,
+            paths.iter().copied().fold(f64::MIN, f64::max),
+        )
+    };
+    EvalResult {
+        episodes: stats.len(),
+        return_mean: mean,
+        return_std: var.sqrt(),
+        success_rate: rate(Outcome::Success),
+        collision_rate: rate(Outcome::Collision),
+        timeout_rate: rate(Outcome::Timeout),
+        path_len_mean: path_mean,
+        path_len_max: path_max,
+        wall_s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pgl_env::EpisodeStats;
+
+    fn st(ret: f32, outcome: Outcome, paths: Vec<f32>) -> EpisodeStats {
+        EpisodeStats {
+            env: 0,
+            episode_return: ret,
+            outcome,
+            steps: 10,
+            path_lengths: paths,
+            arrived: 0,
+            instance_seed: None,
+        }
+    }
+
+    #[test]
+    fn summary_rates_and_path_lengths() {
+        let s = [
+            st(1.0, Outcome::Success, vec![4.0, 6.0]),
+            st(3.0, Outcome::Collision, vec![1.0, 100.0]),
+            st(2.0, Outcome::Timeout, vec![9.0, 9.0]),
+            st(2.0, Outcome::Success, vec![8.0, 2.0]),
+        ];
+        let r = summarise(&s, 0.5);
+        assert_eq!(r.success_rate, 0.5);
+        assert_eq!(r.collision_rate, 0.25);
+        assert_eq!(r.timeout_rate, 0.25);
+        assert_eq!(r.return_mean, 2.0);
+        assert!((r.return_std - (0.5f64).sqrt()).abs() < 1e-12);
+        assert_eq!(r.path_len_mean, 5.0);
+        assert_eq!(r.path_len_max, 8.0);
+        assert!(summarise(&s[1..3], 0.0).path_len_mean.is_nan());
+    }
+
+    #[test]
+    fn compaction_keeps_the_rows_of_running_environments() {
+        let s = AgentState {
+            rows: 6,
+            h: (0..12).map(|x| x as f32).collect(),
+            c: vec![],
+        };
+        let c = compact(&s, &[true, false, true], 2);
+        assert_eq!(c.rows, 4);
+        assert_eq!(c.h, [0.0, 1.0, 2.0, 3.0, 8.0, 9.0, 10.0, 11.0]);
+    }
+}

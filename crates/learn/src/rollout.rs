@@ -1,0 +1,286 @@
+//! Rollout: the stage between the environment and the replay buffer. `n_envs` training
+//! environments (a [`BatchEnv`] in auto-reset mode) are stepped together; each step makes one
+//! batched network call for all agents of all environments, picks ε-greedy actions among the
+//! available ones, and appends the transition to each environment's episode under construction.
+//! An episode that ends is handed out whole, ready for [`crate::ReplayBuffer::push`].
+//!
+//! Every joint action taken is appended to an action log. Because the environment is a
+//! deterministic function of its seed and the actions, replaying the log through a fresh
+//! environment rebuilds the exact mid-episode state (positions, pool, episodes under
+//! construction) on resume, without serialising the environment.
+
+use pgl_env::{BatchEnv, EnvConfig, EpisodeStats};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::agent::AgentState;
+use crate::error::LearnError;
+use crate::q_learner::QLearner;
+use crate::replay::{Episode, EpisodeShape, N_ACTIONS};
+
+/// The episode of one environment slot, as it is being collected.
+#[derive(Clone, Debug, Default)]
+struct EpisodeBuilder {
+    obs: Vec<f32>,
+    state: Vec<f32>,
+    avail: Vec<u8>,
+    actions: Vec<u8>,
+    reward: Vec<f32>,
+}
+
+impl EpisodeBuilder {
+    fn push_obs(&mut self, obs: &[f32], state: &[f32], avail: &[f32]) {
+        self.obs.extend_from_slice(obs);
+        self.state.extend_from_slice(state);
+        self.avail.extend(avail.iter().map(|&a| (a > 0.5) as u8));
+    }
+
+    /// Closes the episode with its last observation. The environment does not report the
+    /// availability mask of that observation, so every action counts as available there; it
+    /// only matters for a truncated episode's bootstrap, and only with `mask_blocked_moves`.
+    fn finish(&mut self, obs: &[f32], state: &[f32], n_agents: usize, terminated: bool) -> Episode {
+        self.obs.extend_from_slice(obs);
+        self.state.extend_from_slice(state);
+        self.avail
+            .extend(std::iter::repeat(1u8).take(n_agents * N_ACTIONS));
+        let b = std::mem::take(self);
+        Episode {
+            len: b.reward.len(),
+            obs: b.obs,
+            state: b.state,
+            avail: b.avail,
+            actions: b.actions,
+            reward: b.reward,
+            terminated,
+        }
+    }
+}
+
+/// What one rollout step produced.
+#[derive(Debug, Default)]
+pub struct StepOutput {
+    /// Episodes that ended in this step, in environment order.
+    pub episodes: Vec<Episode>,
+    /// Their statistics (return, outcome, path lengths).
+    pub stats: Vec<EpisodeStats>,
+}
+
+/// `n_envs` training environments with their acting state and episodes under construction.
+#[derive(Debug)]
+pub struct Rollout {
+    env: BatchEnv,
+    /// The recurrent state of all `n_envs · N` agent rows.
+    pub acting: AgentState,
+    builders: Vec<EpisodeBuilder>,
+    actions: Vec<u8>,
+    scratch: Vec<f32>,
+    /// Every joint action taken so far, `[steps, n_envs, N]`.
+    pub action_log: Vec<u8>,
+}
+
+impl Rollout {
+    /// Fresh training environments from the training stream of `seed`.
+    pub fn new(
+        cfg: &EnvConfig,
+        n_envs: usize,
+        seed: u64,
+        learner: &QLearner,
+    ) -> Result<Self, LearnError> {
+        let env =
+            BatchEnv::new_train(cfg, n_envs, seed).map_err(|e| LearnError::Env(e.to_string()))?;
+        let rows = n_envs * env.n_agents();
+        let mut me = Self {
+            acting: learner.initial_state(rows),
+            builders: vec![EpisodeBuilder::default(); n_envs],
+            actions: vec![0; rows],
+            scratch: Vec::new(),
+            action_log: Vec::new(),
+            env,
+        };
+        me.begin_all();
+        Ok(me)
+    }
+
+    fn begin_all(&mut self) {
+        for k in 0..self.env.n_envs() {
+            self.begin(k);
+        }
+    }
+
+    /// Starts slot `k`'s episode from the environment's current observation.
+    fn begin(&mut self, k: usize) {
+        let (n, od, sd) = (
+            self.env.n_agents(),
+            self.env.obs_dim(),
+            self.env.state_dim(),
+        );
+        let b = &mut self.builders[k];
+        *b = EpisodeBuilder::default();
+        b.push_obs(
+            &self.env.obs()[k * n * od..(k + 1) * n * od],
+            &self.env.state()[k * sd..(k + 1) * sd],
+            &self.env.avail()[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS],
+        );
+    }
+
+    /// Shape of the episodes this rollout produces.
+    pub fn shape(&self) -> EpisodeShape {
+        EpisodeShape {
+            n_agents: self.env.n_agents(),
+            obs_dim: self.env.obs_dim(),
+            state_dim: self.env.state_dim(),
+        }
+    }
+
+    pub fn n_envs(&self) -> usize {
+        self.env.n_envs()
+    }
+
+    /// One step of every environment: a single network call for all `n_envs · N` agents,
+    /// ε-greedy among available actions, then the environment step.
+    pub fn step(
+        &mut self,
+        learner: &QLearner,
+        epsilon: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<StepOutput, LearnError> {
+        let q = learner.act_q(self.env.obs(), &mut self.acting, &mut self.scratch)?; // [B·N, 7]
+        select_actions(&q, self.env.avail(), epsilon, rng, &mut self.actions);
+        let actions = std::mem::take(&mut self.actions);
+        let out = self.apply(&actions);
+        self.actions = actions;
+        out
+    }
+
+    /// Steps the environment with `actions [B·N]` and records the transitions.
+    fn apply(&mut self, actions: &[u8]) -> Result<StepOutput, LearnError> {
+        self.env
+            .step(actions)
+            .map_err(|e| LearnError::Env(e.to_string()))?;
+        self.action_log.extend_from_slice(actions);
+        let (n, od, sd) = (
+            self.env.n_agents(),
+            self.env.obs_dim(),
+            self.env.state_dim(),
+        );
+        let mut out = StepOutput::default();
+        for k in 0..self.env.n_envs() {
+            let b = &mut self.builders[k];
+            b.actions.extend_from_slice(&actions[k * n..(k + 1) * n]);
+            b.reward.push(self.env.reward()[k]);
+            let (term, trunc) = (self.env.terminated()[k], self.env.truncated()[k]);
+            if term || trunc {
+                let ep = b.finish(
+                    &self.env.final_obs()[k * n * od..(k + 1) * n * od],
+                    &self.env.final_state()[k * sd..(k + 1) * sd],
+                    n,
+                    term,
+                );
+                out.episodes.push(ep);
+                self.acting.reset_rows(k * n, n);
+                self.begin(k);
+            } else {
+                b.push_obs(
+                    &self.env.obs()[k * n * od..(k + 1) * n * od],
+                    &self.env.state()[k * sd..(k + 1) * sd],
+                    &self.env.avail()[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS],
+                );
+            }
+        }
+        out.stats = self.env.drain_episodes();
+        Ok(out)
+    }
+
+    /// Rebuilds the environment state of a checkpoint by replaying its action log through this
+    /// (fresh) rollout; the episodes that end during the replay are already in the restored
+    /// replay buffer and are dropped. The acting state is restored separately.
+    pub fn replay_log(&mut self, log: &[u8]) -> Result<(), LearnError> {
+        let rows = self.actions.len();
+        if log.len() % rows != 0 {
+            return Err(LearnError::Checkpoint(format!(
+                "action log of {} bytes is not a multiple of {rows} agent rows",
+                log.len()
+            )));
+        }
+        for chunk in log.chunks_exact(rows) {
+            self.apply(chunk)?;
+        }
+        Ok(())
+    }
+}
+
+/// ε-greedy over available actions for every row: with probability ε a uniformly random
+/// available action, otherwise the available action of highest Q (lowest index on ties).
+/// `q [R, 7]`, `avail [R, 7]` (1.0 / 0.0), `out [R]`. A row without any available action
+/// (which the environment never produces) stays put.
+pub fn select_actions(
+    q: &[f32],
+    avail: &[f32],
+    epsilon: f32,
+    rng: &mut ChaCha8Rng,
+    out: &mut [u8],
+) {
+    for (r, o) in out.iter_mut().enumerate() {
+        let qa = &q[r * N_ACTIONS..(r + 1) * N_ACTIONS];
+        let av = &avail[r * N_ACTIONS..(r + 1) * N_ACTIONS];
+        let n_avail = av.iter().filter(|&&a| a > 0.5).count();
+        if n_avail == 0 {
+            *o = pgl_env::Action::Stay as u8;
+            continue;
+        }
+        // Draw the exploration coin for every row, greedy or not, so that the random stream
+        // does not depend on the network's outputs' ties.
+        let explore = rng.gen::<f32>() < epsilon;
+        let pick = rng.gen_range(0..n_avail);
+        *o = if explore {
+            av.iter()
+                .enumerate()
+                .filter(|(_, &a)| a > 0.5)
+                .nth(pick)
+                .map(|(i, _)| i)
+                .unwrap_or(6) as u8
+        } else {
+            greedy(qa, av) as u8
+        };
+    }
+}
+
+/// The available action of highest Q (lowest index on ties); 6 (stay) if none is available.
+pub fn greedy(q: &[f32], avail: &[f32]) -> usize {
+    let mut best = None;
+    for k in 0..N_ACTIONS {
+        if avail[k] > 0.5 && best.map_or(true, |b: usize| q[k] > q[b]) {
+            best = Some(k);
+        }
+    }
+    best.unwrap_or(pgl_env::Action::Stay as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn greedy_respects_availability_and_epsilon_explores_only_available_actions() {
+        let q = [0.0, 5.0, 1.0, 2.0, 3.0, 4.0, -1.0];
+        let mut av = [1.0; 7];
+        assert_eq!(greedy(&q, &av), 1);
+        av[1] = 0.0;
+        assert_eq!(greedy(&q, &av), 5);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut out = [0u8; 1];
+        let mut seen = [0usize; 7];
+        for _ in 0..2000 {
+            select_actions(&q, &av, 1.0, &mut rng, &mut out);
+            seen[out[0] as usize] += 1;
+        }
+        assert_eq!(seen[1], 0, "unavailable action chosen");
+        assert!(
+            seen.iter().enumerate().all(|(i, &c)| i == 1 || c > 200),
+            "{seen:?}"
+        );
+        select_actions(&q, &av, 0.0, &mut rng, &mut out);
+        assert_eq!(out[0], 5);
+    }
+}

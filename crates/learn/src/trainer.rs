@@ -1,0 +1,326 @@
+//! The training loop: the whole data flow of a run in one place,
+//!
+//! ```text
+//! loop:  rollout.step (one network call, n_envs transitions)  →  finished episodes → replay
+//!        every 1/updates_per_episode episodes: replay.sample → learner.update
+//!        every eval_interval env steps: evaluator.run → metrics.csv row (+ best checkpoint)
+//!        every checkpoint_interval env steps, on stop and at the end: last checkpoint
+//! ```
+//!
+//! A run is created in a fresh run directory or resumed from one; a resumed run continues
+//! exactly where its `last` checkpoint stood (same metrics rows apart from wall times).
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use pgl_env::EnvConfig;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::checkpoint::{self, RngState, TrainState, CHECKPOINT_VERSION};
+use crate::config::TrainConfig;
+use crate::error::LearnError;
+use crate::evaluate::{EvalResult, Evaluator};
+use crate::q_learner::{NetDims, QLearner};
+use crate::replay::ReplayBuffer;
+use crate::rollout::Rollout;
+use crate::rundir::{MetricsRow, RunDir, Summary};
+
+/// Something the loop reports to its caller (the CLI's progress bar or log lines).
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// After every rollout step.
+    Step(&'a Progress),
+    /// After every evaluation, with its row.
+    Eval(&'a MetricsRow),
+    /// After a `last` checkpoint was written.
+    Checkpoint(&'a Path),
+}
+
+/// Counters for progress displays.
+#[derive(Clone, Debug, Default)]
+pub struct Progress {
+    pub env_steps: u64,
+    pub total_steps: u64,
+    pub episodes: u64,
+    pub updates: u64,
+    pub epsilon: f32,
+    /// Loss of the latest update (NaN before the first).
+    pub loss: f32,
+    /// Success rate of the latest evaluation.
+    pub last_success: Option<f64>,
+}
+
+/// A training run in progress.
+#[derive(Debug)]
+pub struct Trainer {
+    cfg: TrainConfig,
+    learner: QLearner,
+    replay: ReplayBuffer,
+    rollout: Rollout,
+    evaluator: Evaluator,
+    rng: ChaCha8Rng,
+    state: TrainState,
+    run: RunDir,
+    last_loss: f32,
+}
+
+/// The seed of the exploration / replay-sampling stream, apart from the network's and the maps'.
+fn rng_for(seed: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(1);
+    r
+}
+
+impl Trainer {
+    /// Builds networks, environments and the evaluation suite for `cfg` (no run directory yet).
+    fn build(cfg: &TrainConfig, run: RunDir) -> Result<Self, LearnError> {
+        cfg.validate()?;
+        let env_cfg: EnvConfig = cfg.env_config();
+        let suite = Evaluator::suite_for(&env_cfg, cfg.grid, cfg.eval_seed, cfg.eval_count);
+        let evaluator = Evaluator::from_suite(&env_cfg, &suite)?;
+        let (n_agents, obs_dim, state_dim) = evaluator.dims();
+        let dims = NetDims {
+            n_agents,
+            obs_dim,
+            state_dim,
+        };
+        let learner = QLearner::new(cfg.algo.spec(), dims, cfg, cfg.seed)?;
+        let rollout = Rollout::new(&env_cfg, cfg.n_envs, cfg.seed, &learner)?;
+        let replay = ReplayBuffer::new(cfg.buffer_episodes, rollout.shape());
+        let rng = rng_for(cfg.seed);
+        let state = TrainState {
+            version: CHECKPOINT_VERSION,
+            algo: cfg.algo.to_string(),
+            env_steps: 0,
+            episodes: 0,
+            updates: 0,
+            wall_s: 0.0,
+            update_credit: 0.0,
+            loss_sum: 0.0,
+            loss_count: 0,
+            rng: RngState::of(&rng),
+            best_row: None,
+            last_row: None,
+            time_rollout_s: 0.0,
+            time_update_s: 0.0,
+            time_eval_s: 0.0,
+        };
+        Ok(Self {
+            cfg: cfg.clone(),
+            learner,
+            replay,
+            rollout,
+            evaluator,
+            rng,
+            state,
+            run,
+            last_loss: f32::NAN,
+        })
+    }
+
+    /// A new run in the fresh directory `root`.
+    pub fn create(cfg: &TrainConfig, root: &Path) -> Result<Self, LearnError> {
+        cfg.validate()?;
+        let run = RunDir::create(root, cfg)?;
+        Self::build(cfg, run)
+    }
+
+    /// Continues the run in `root` from its `last` checkpoint.
+    pub fn resume(root: &Path) -> Result<Self, LearnError> {
+        let ck = root.join("checkpoints").join("last");
+        let cfg = checkpoint::load_config(&ck)?;
+        let restored = checkpoint::load_full(&ck)?;
+        let run = RunDir::reopen(root, restored.state.env_steps)?;
+        let mut me = Self::build(&cfg, run)?;
+        checkpoint::load_weights(&ck, &mut me.learner)?;
+        if restored.replay.shape() != me.rollout.shape() {
+            return Err(LearnError::Checkpoint(
+                "replay buffer shape differs from the environment's".into(),
+            ));
+        }
+        me.rollout.replay_log(&restored.action_log)?;
+        if restored.acting.rows != me.rollout.acting.rows
+            || restored.acting.h.len() != me.rollout.acting.h.len()
+            || restored.acting.c.len() != me.rollout.acting.c.len()
+        {
+            return Err(LearnError::Checkpoint(
+                "acting state does not fit the network".into(),
+            ));
+        }
+        me.rollout.acting = restored.acting;
+        me.replay = restored.replay;
+        me.rng = restored.state.rng.restore()?;
+        me.learner.updates = restored.state.updates;
+        me.state = restored.state;
+        Ok(me)
+    }
+
+    pub fn run_dir(&self) -> &Path {
+        self.run.root()
+    }
+
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    pub fn learner(&self) -> &QLearner {
+        &self.learner
+    }
+
+    /// Trains until `total_steps` or until `stop` is raised; saves the `last` checkpoint and the
+    /// summary either way.
+    pub fn run(
+        &mut self,
+        stop: &AtomicBool,
+        on_event: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Summary, LearnError> {
+        let session = Instant::now();
+        let wall0 = self.state.wall_s;
+        let wall = |s: &Instant| wall0 + s.elapsed().as_secs_f64();
+        let n_envs = self.cfg.n_envs as u64;
+        let mut progress = Progress {
+            total_steps: self.cfg.total_steps,
+            loss: self.last_loss,
+            last_success: self.state.last().map(|r| r.eval_success_rate),
+            ..Progress::default()
+        };
+        let mut finished = true;
+        while self.state.env_steps < self.cfg.total_steps {
+            if stop.load(Ordering::Relaxed) {
+                finished = false;
+                break;
+            }
+            let before = self.state.env_steps;
+            let eps = self.cfg.epsilon_at(before);
+
+            let t = Instant::now();
+            let out = self.rollout.step(&self.learner, eps, &mut self.rng)?;
+            self.state.time_rollout_s += t.elapsed().as_secs_f64();
+            self.state.env_steps += n_envs;
+
+            let t = Instant::now();
+            for ep in out.episodes {
+                self.replay.push(ep)?;
+                self.state.episodes += 1;
+                self.state.update_credit += self.cfg.updates_per_episode;
+                while self.state.update_credit >= 1.0 {
+                    self.state.update_credit -= 1.0;
+                    // Updates owed before the buffer holds a batch are dropped (PyMARL waits
+                    // for `batch_size` episodes the same way).
+                    if let Some(batch) = self.replay.sample(self.cfg.batch_episodes, &mut self.rng)
+                    {
+                        let lr = self.cfg.lr_at(self.state.env_steps);
+                        let s = self.learner.update(&batch, lr)?;
+                        self.last_loss = s.loss;
+                        self.state.loss_sum += s.loss as f64;
+                        self.state.loss_count += 1;
+                        self.state.updates += 1;
+                    }
+                }
+            }
+            self.state.time_update_s += t.elapsed().as_secs_f64();
+
+            let k = self.cfg.eval_interval;
+            if self.state.env_steps / k > before / k {
+                let r = self.evaluator.run(&self.learner)?;
+                self.state.time_eval_s += r.wall_s;
+                let row = self.metrics_row(&r, eps, wall(&session));
+                self.run.append_metrics(&row)?;
+                self.state.last_row = Some(row.to_csv());
+                progress.last_success = Some(row.eval_success_rate);
+                let better = match self.state.best() {
+                    None => true,
+                    Some(b) => {
+                        (row.eval_success_rate, row.eval_return_mean)
+                            > (b.eval_success_rate, b.eval_return_mean)
+                    }
+                };
+                if better {
+                    self.state.best_row = Some(row.to_csv());
+                    self.state.wall_s = wall(&session);
+                    self.state.rng = RngState::of(&self.rng);
+                    checkpoint::save_weights(
+                        &self.run.checkpoint_dir("best"),
+                        &self.cfg,
+                        &self.learner,
+                        &self.state,
+                    )?;
+                }
+                on_event(Event::Eval(&row));
+            }
+            let c = self.cfg.checkpoint_interval;
+            if self.state.env_steps / c > before / c && self.state.env_steps < self.cfg.total_steps
+            {
+                self.save_last(wall(&session))?;
+                on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
+            }
+            progress.env_steps = self.state.env_steps;
+            progress.episodes = self.state.episodes;
+            progress.updates = self.state.updates;
+            progress.epsilon = eps;
+            progress.loss = self.last_loss;
+            on_event(Event::Step(&progress));
+        }
+        self.save_last(wall(&session))?;
+        on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
+        let summary = Summary {
+            algo: self.cfg.algo.to_string(),
+            grid: self.cfg.grid,
+            seed: self.cfg.seed,
+            env_steps: self.state.env_steps,
+            episodes: self.state.episodes,
+            updates: self.state.updates,
+            wall_s: self.state.wall_s,
+            finished,
+            last_eval: self.state.last(),
+            best_eval: self.state.best(),
+            time_rollout_s: self.state.time_rollout_s,
+            time_update_s: self.state.time_update_s,
+            time_eval_s: self.state.time_eval_s,
+        };
+        self.run.write_summary(&summary)?;
+        Ok(summary)
+    }
+
+    fn metrics_row(&mut self, r: &EvalResult, epsilon: f32, wall_s: f64) -> MetricsRow {
+        let loss = if self.state.loss_count > 0 {
+            (self.state.loss_sum / self.state.loss_count as f64) as f32
+        } else {
+            f32::NAN
+        };
+        self.state.loss_sum = 0.0;
+        self.state.loss_count = 0;
+        MetricsRow {
+            env_steps: self.state.env_steps,
+            episodes: self.state.episodes,
+            updates: self.state.updates,
+            wall_s,
+            epsilon,
+            loss,
+            eval_return_mean: r.return_mean,
+            eval_return_std: r.return_std,
+            eval_success_rate: r.success_rate,
+            eval_collision_rate: r.collision_rate,
+            eval_timeout_rate: r.timeout_rate,
+            eval_path_len_mean: r.path_len_mean,
+            eval_path_len_max: r.path_len_max,
+            eval_wall_s: r.wall_s,
+        }
+    }
+
+    fn save_last(&mut self, wall_s: f64) -> Result<(), LearnError> {
+        self.state.wall_s = wall_s;
+        self.state.rng = RngState::of(&self.rng);
+        checkpoint::save_full(
+            &self.run.checkpoint_dir("last"),
+            &self.cfg,
+            &self.learner,
+            &self.state,
+            &self.replay,
+            &self.rollout.acting,
+            &self.rollout.action_log,
+        )
+    }
+}
