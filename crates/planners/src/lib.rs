@@ -29,5 +29,5 @@ pub use graph::{Cell, GoalDistances, Graph};
 pub use independent::plan_independent;
 pub use prioritized::{plan_prioritized, PpConfig, PriorityOrder};
 pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS, D_MIN};
-pub use solve::{episode, plan_suite, InstanceStats, Planner};
+pub use solve::{episode, plan_suite, InstanceStats, PlanSummary, Planner};
 pub use validate::{validate, validate_files, Report, ValidateConfig, ValidateError, Violation};

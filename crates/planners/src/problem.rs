@@ -214,7 +214,8 @@ pub struct PlanStats {
     pub lower_bound: u64,
     /// Latest arrival time (present when paths were produced).
     pub makespan: Option<u64>,
-    /// Wall-clock seconds of the run, tables included.
+    /// Wall-clock seconds of the search on a built [`Problem`]; [`crate::Planner::plan`] (and
+    /// so `pglqmix plan`) also counts building the problem's tables.
     pub comp_time: f64,
     /// Low-level (single-UAV) search expansions.
     pub low_level_expanded: u64,

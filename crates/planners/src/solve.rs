@@ -10,6 +10,8 @@
 //! metrics are the planner's own: steps = makespan, flight distance = moves per UAV, and the
 //! safety distances measured on its paths.
 
+use std::time::Instant;
+
 use pgl_env::{
     ClaimedMetrics, EpisodeTrajectory, Instance, Outcome, SuiteFile, SuiteRef, TrajectoryFile,
 };
@@ -45,18 +47,23 @@ impl Planner {
     }
 
     /// Plans one instance.
+    /// Plans one instance. The reported `comp_time` includes building the search tables
+    /// (neighbour table and one BFS per UAV), as a user running the planner pays it.
     pub fn plan(&self, inst: &Instance, max_steps: u32) -> Result<PlanOutcome, PlanError> {
+        let clock = Instant::now();
         let pr = Problem::new(
             &inst.grid,
             &inst.scenario.starts,
             &inst.scenario.targets,
             max_steps,
         )?;
-        Ok(match self {
+        let mut out = match self {
             Planner::Astar => plan_independent(&pr),
             Planner::Pp(cfg) => plan_prioritized(&pr, cfg),
             Planner::Cbs(cfg) => plan_cbs(&pr, cfg),
-        })
+        };
+        out.stats.comp_time = clock.elapsed().as_secs_f64();
+        Ok(out)
     }
 }
 
@@ -145,4 +152,79 @@ pub fn plan_suite(
         TrajectoryFile::new(suite_ref, planner.name(), episodes),
         stats,
     ))
+}
+
+/// Aggregate MAPF statistics over planned instances (printed by `pglqmix plan`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanSummary {
+    pub algo: String,
+    pub instances: usize,
+    pub solved: usize,
+    pub optimal: usize,
+    pub budget_exhausted: usize,
+    pub failed: usize,
+    /// Independent A* only: instances whose shortest paths collide.
+    pub colliding: usize,
+    /// Sums over solved instances.
+    pub soc: u64,
+    pub soc_lb: u64,
+    /// Sum of the proven lower bounds over all instances.
+    pub lower_bound: u64,
+    pub max_makespan: u64,
+    /// Total and worst wall-clock seconds.
+    pub comp_time: f64,
+    pub max_comp_time: f64,
+}
+
+impl PlanSummary {
+    pub fn new(algo: &str, stats: &[InstanceStats]) -> Self {
+        let mut s = PlanSummary {
+            algo: algo.to_string(),
+            instances: stats.len(),
+            ..PlanSummary::default()
+        };
+        for st in stats.iter().map(|i| &i.stats) {
+            match st.status {
+                Status::Solved => {
+                    s.solved += 1;
+                    s.soc += st.soc.unwrap_or(0);
+                    s.soc_lb += st.soc_lb;
+                    s.max_makespan = s.max_makespan.max(st.makespan.unwrap_or(0));
+                }
+                Status::Collides => s.colliding += 1,
+                Status::BudgetExhausted => s.budget_exhausted += 1,
+                Status::Failed => s.failed += 1,
+            }
+            s.optimal += st.optimal as usize;
+            s.lower_bound += st.lower_bound;
+            s.comp_time += st.comp_time;
+            s.max_comp_time = s.max_comp_time.max(st.comp_time);
+        }
+        s
+    }
+}
+
+impl std::fmt::Display for PlanSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "algo              {}", self.algo)?;
+        writeln!(f, "instances         {}", self.instances)?;
+        writeln!(f, "solved            {}", self.solved)?;
+        writeln!(f, "proven optimal    {}", self.optimal)?;
+        if self.colliding > 0 {
+            writeln!(f, "colliding         {}", self.colliding)?;
+        }
+        if self.budget_exhausted + self.failed > 0 {
+            writeln!(f, "budget exhausted  {}", self.budget_exhausted)?;
+            writeln!(f, "failed            {}", self.failed)?;
+        }
+        writeln!(f, "soc (solved)      {}", self.soc)?;
+        writeln!(f, "soc_lb (solved)   {}", self.soc_lb)?;
+        writeln!(f, "lower bound (all) {}", self.lower_bound)?;
+        writeln!(f, "max makespan      {}", self.max_makespan)?;
+        write!(
+            f,
+            "comp_time         {:.3} s total, {:.3} s worst",
+            self.comp_time, self.max_comp_time
+        )
+    }
 }

@@ -169,6 +169,34 @@ pub struct Summary {
     pub mean_min_uav_dist: Option<f64>,
 }
 
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let o = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
+        writeln!(f, "episodes              {}", self.episodes)?;
+        writeln!(
+            f,
+            "success rate          {:.4} ({} success, {} collision, {} timeout, {} unsolved)",
+            self.success_rate, self.successes, self.collisions, self.timeouts, self.unsolved
+        )?;
+        writeln!(f, "mean path length      {}", o(self.mean_path_length))?;
+        writeln!(f, "max path length       {}", o(self.max_path_length))?;
+        writeln!(f, "mean sum of costs     {}", o(self.mean_soc))?;
+        writeln!(f, "mean makespan         {}", o(self.mean_makespan))?;
+        writeln!(
+            f,
+            "min obstacle distance {} (mean of episode minima {})",
+            o(self.min_obstacle_dist),
+            o(self.mean_min_obstacle_dist)
+        )?;
+        write!(
+            f,
+            "min inter-UAV dist.   {} (mean of episode minima {})",
+            o(self.min_uav_dist),
+            o(self.mean_min_uav_dist)
+        )
+    }
+}
+
 /// The validator's answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
