@@ -9,9 +9,15 @@
 //!   `p + 1` zeros, interior knots `1, 2, …, n − p`, then `p + 1` copies of `n − p + 1`. A
 //!   clamped curve interpolates its first and last control points (the start and the target)
 //!   and is tangent to the first and last legs.
-//! - **Sampling**: step time `t ∈ [0, T]` maps linearly to the parameter `u = t·(n − p + 1)/T`;
-//!   the curve is sampled at `t = k/q`, `k = 0..=qT` (`q` samples per step, default 8), so two
-//!   UAVs' samples with the same `k` are at the same time (time-aligned inter-UAV distance).
+//! - **Time**: the route is smoothed as a curve in `(t, x, y, z)`: time gets the same B-spline
+//!   with control values `0, 1, …, n`, `τ(u) = Σ_j j·N_j(u)`, strictly increasing and hence
+//!   invertible; the smoothed position at time `t` is the curve at the `u` with `τ(u) = t`
+//!   (bisection). By linear precision, motion at constant velocity is reproduced exactly in
+//!   time, not only in space: on a straight stretch flown at one voxel per step the curve at
+//!   time `t` is the raw position at `t`.
+//! - **Sampling**: the curve is sampled at `t = k/q`, `k = 0..=qT` (`q` samples per step,
+//!   default 8), so two UAVs' samples with the same `k` are at the same time (time-aligned
+//!   inter-UAV distance).
 //!
 //! Properties used by the tests: the curve lies in the convex hull of its control points,
 //! reproduces straight lines (collinear control points give a curve on the segment), and
@@ -108,12 +114,12 @@ impl SmoothedPath {
                 points: vec![control[0]],
             });
         }
-        let scale = spline.spans() as f64 / steps as f64;
+        let clock = BSpline::cubic((0..=steps).map(|j| [j as f64, 0.0, 0.0]).collect())?;
         let count = q * steps;
         let (times, points) = (0..=count)
             .map(|k| {
                 let t = k as f64 / q as f64;
-                (t, spline.eval(t * scale))
+                (t, spline.eval(param_at_time(&clock, t)))
             })
             .unzip();
         Some(Self { times, points })
@@ -130,6 +136,38 @@ impl SmoothedPath {
         let k = (t * q.max(1) as f64).round() as usize;
         self.points[k.min(self.points.len() - 1)]
     }
+}
+
+/// The parameter `u` at which the clock spline `τ(u) = Σ_j j·N_j(u)` reads `t`. `τ` is
+/// strictly increasing from `τ(0) = 0` to `τ(spans) = n`, so the root is bracketed; the
+/// Illinois variant of regula falsi finds it to 1e-12 in a handful of evaluations (τ is the
+/// identity plus a constant away from the clamped ends).
+fn param_at_time(clock: &BSpline, t: f64) -> f64 {
+    let n = (clock.control.len() - 1) as f64;
+    let (mut a, mut b) = (0.0, clock.spans() as f64);
+    if t <= 0.0 {
+        return a;
+    }
+    if t >= n {
+        return b;
+    }
+    let f = |u: f64| clock.eval(u)[0] - t;
+    let (mut fa, mut fb) = (-t, n - t);
+    for _ in 0..100 {
+        let c = b - fb * (b - a) / (fb - fa);
+        let fc = f(c);
+        if fc.abs() < 1e-12 || (b - a).abs() < 1e-14 {
+            return c;
+        }
+        if fc * fb < 0.0 {
+            (a, fa) = (b, fb);
+        } else {
+            // Halving the stale end's value keeps regula falsi from stalling (Illinois).
+            fa *= 0.5;
+        }
+        (b, fb) = (c, fc);
+    }
+    b
 }
 
 /// The route without trailing repeats of its last point (at least one point stays).
@@ -220,6 +258,17 @@ mod tests {
     }
 
     #[test]
+    fn constant_velocity_is_reproduced_in_time() {
+        // Linear precision: one voxel per step along x, the curve at time t is at x = t, also
+        // near the clamped ends where the parameter is not proportional to time.
+        let route: Vec<[f64; 3]> = (0..7).map(|i| [i as f64, 1.0, 1.0]).collect();
+        let sp = SmoothedPath::from_route(&route, 4).unwrap();
+        for (t, p) in sp.times.iter().zip(&sp.points) {
+            assert!((p[0] - t).abs() < 1e-9, "t = {t}: {p:?}");
+        }
+    }
+
+    #[test]
     fn trailing_waits_are_trimmed_and_held() {
         let route = vec![
             [0.0, 0.0, 0.0],
@@ -269,6 +318,15 @@ mod tests {
             prop_assert!(sp.length() <= raw + 1e-9, "{} > {}", sp.length(), raw);
             prop_assert!(close(sp.points[0], route[0]));
             prop_assert!(close(*sp.points.last().unwrap(), *route.last().unwrap()));
+        }
+
+        #[test]
+        fn the_clock_is_inverted(n in 1usize..60, frac in 0.0f64..=1.0) {
+            let clock = BSpline::cubic((0..=n).map(|j| [j as f64, 0.0, 0.0]).collect()).unwrap();
+            let t = frac * n as f64;
+            let u = param_at_time(&clock, t);
+            prop_assert!((0.0..=clock.spans() as f64).contains(&u));
+            prop_assert!((clock.eval(u)[0] - t).abs() < 1e-9);
         }
 
         #[test]
