@@ -4,11 +4,13 @@
 //! independent lower bound, PP's success rate and its mean excess over the CBS optimum, and how
 //! often the independent A* paths already collide.
 //!
-//! `cargo run --release -p pgl-planners --example cbs_scaling -- [COUNT] [TIME_LIMIT_S] [SIZE:UAVS ...]`
+//! `cargo run --release -p pgl-planners --example cbs_scaling -- [COUNT] [TIME_LIMIT_S] [CASE ...]`
+//! with each CASE `SIZE:UAVS[:PLACEMENT[:DENSITY]]`, e.g. `20:16:cross:0.2` (placement
+//! `uniform` or `cross`, obstacle density; defaults: the suite defaults).
 
 use std::time::Instant;
 
-use pgl_env::{Suite, WorldConfig};
+use pgl_env::{Placement, Suite, WorldConfig};
 use pgl_planners::{
     plan_cbs, plan_independent, plan_prioritized, CbsConfig, PpConfig, Problem, Status,
     DEFAULT_MAX_STEPS,
@@ -18,16 +20,17 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let count: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(128);
     let limit: f64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10.0);
-    let mut cases: Vec<(usize, usize)> = args
-        .iter()
-        .skip(2)
-        .filter_map(|s| {
-            let (a, b) = s.split_once(':')?;
-            Some((a.parse().ok()?, b.parse().ok()?))
-        })
-        .collect();
+    let mut cases: Vec<Case> = args.iter().skip(2).filter_map(|s| Case::parse(s)).collect();
     if cases.is_empty() {
-        cases = vec![(20, 4), (30, 4), (40, 4), (20, 8), (20, 16)];
+        cases = [(20, 4), (30, 4), (40, 4), (20, 8), (20, 16)]
+            .into_iter()
+            .map(|(size, n)| Case {
+                size,
+                n,
+                placement: None,
+                density: None,
+            })
+            .collect();
     }
     let cfg = CbsConfig {
         time_limit_s: Some(limit),
@@ -38,11 +41,18 @@ fn main() {
         cfg.max_nodes
     );
     println!();
-    println!("| size | UAVs | CBS optimal | CBS total s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
-    println!("|---|---|---|---|---|---|---|---|---|");
-    for (size, n) in cases {
+    println!("| size | UAVs | placement | density | CBS optimal | CBS total s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for case in cases {
+        let (size, n) = (case.size, case.n);
         let mut world = WorldConfig::cube(size);
         world.scenario.n_uavs = n;
+        if let Some(p) = case.placement {
+            world.scenario.placement = p;
+        }
+        if let Some(d) = case.density {
+            world.map.density = d;
+        }
         let insts = Suite::with_world(size, 7, count, world)
             .instances()
             .expect("suite generates");
@@ -88,9 +98,47 @@ fn main() {
             }
         };
         println!(
-            "| {size}³ | {n} | {optimal}/{count} | {total:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
+            "| {size}³ | {n} | {:?} | {} | {optimal}/{count} | {total:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
+            world_placement(&case),
+            case.density.map_or("default".to_string(), |d| d.to_string()),
             ratio(soc_sum, lb_sum),
             ratio(pp_soc, pp_ref),
         );
     }
+}
+
+/// One suite configuration to measure.
+struct Case {
+    size: usize,
+    n: usize,
+    placement: Option<Placement>,
+    density: Option<f64>,
+}
+
+impl Case {
+    fn parse(s: &str) -> Option<Case> {
+        let mut it = s.split(':');
+        let size = it.next()?.parse().ok()?;
+        let n = it.next()?.parse().ok()?;
+        let placement = match it.next() {
+            Some("cross") => Some(Placement::Cross),
+            Some("uniform") => Some(Placement::Uniform),
+            Some(_) => return None,
+            None => None,
+        };
+        let density = match it.next() {
+            Some(d) => Some(d.parse().ok()?),
+            None => None,
+        };
+        Some(Case {
+            size,
+            n,
+            placement,
+            density,
+        })
+    }
+}
+
+fn world_placement(c: &Case) -> Placement {
+    c.placement.unwrap_or_default()
 }

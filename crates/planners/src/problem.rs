@@ -273,6 +273,13 @@ mod tests {
     }
 
     #[test]
+    fn limits_agree_with_the_environment_config() {
+        let env = pgl_env::EnvConfig::default();
+        assert_eq!(DEFAULT_MAX_STEPS as usize, env.max_steps);
+        assert_eq!(D_MIN, env.d_min);
+    }
+
+    #[test]
     fn lower_bound_is_sum_of_distances() {
         let g = Grid::empty(Dims::cube(4));
         let pr = Problem::new(

@@ -21,7 +21,7 @@ use crate::cbs::{plan_cbs, CbsConfig};
 use crate::error::PlanError;
 use crate::independent::plan_independent;
 use crate::prioritized::{plan_prioritized, PpConfig};
-use crate::problem::{PlanOutcome, PlanStats, Problem, Status};
+use crate::problem::{PlanOutcome, PlanStats, Problem, Status, D_MIN};
 use crate::validate::episode_metrics;
 
 /// A planner and its configuration.
@@ -82,7 +82,7 @@ pub fn episode(index: usize, inst: &Instance, out: &PlanOutcome) -> EpisodeTraje
             claimed: None,
         };
     };
-    let m = episode_metrics(inst, index, paths);
+    let m = episode_metrics(inst, index, paths, D_MIN);
     EpisodeTrajectory {
         instance: index,
         paths: paths

@@ -212,8 +212,14 @@ impl Report {
     }
 }
 
-/// Recomputes the metrics of `paths` on `inst` (no checks beyond collisions).
-pub fn episode_metrics(inst: &Instance, instance: usize, paths: &[Vec<Pos>]) -> EpisodeMetrics {
+/// Recomputes the metrics of `paths` on `inst` (no checks beyond collisions, which use the
+/// environment's rules with safety distance `d_min`).
+pub fn episode_metrics(
+    inst: &Instance,
+    instance: usize,
+    paths: &[Vec<Pos>],
+    d_min: f32,
+) -> EpisodeMetrics {
     let n = paths.len();
     let live = paths.iter().all(|p| !p.is_empty()) && n > 0;
     let steps = paths
@@ -237,7 +243,7 @@ pub fn episode_metrics(inst: &Instance, instance: usize, paths: &[Vec<Pos>]) -> 
     let soc = all_arrived.then(|| arrivals.iter().map(|a| a.unwrap()).sum());
     let makespan = all_arrived.then(|| arrivals.iter().map(|a| a.unwrap()).max().unwrap_or(0));
     let collisions = if live {
-        check_paths(&inst.grid, paths, D_MIN)
+        check_paths(&inst.grid, paths, d_min)
     } else {
         Vec::new()
     };
@@ -302,7 +308,7 @@ pub fn check_episode(
                 actual: Outcome::Unsolved,
             });
         }
-        return episode_metrics(inst, instance, &[]);
+        return episode_metrics(inst, instance, &[], cfg.d_min);
     }
     if paths.len() != n {
         out.push(Violation::UavCount {
@@ -310,7 +316,7 @@ pub fn check_episode(
             expected: n,
             got: paths.len(),
         });
-        return episode_metrics(inst, instance, &[]);
+        return episode_metrics(inst, instance, &[], cfg.d_min);
     }
     let mut well_formed = true;
     for (uav, p) in paths.iter().enumerate() {
@@ -340,12 +346,12 @@ pub fn check_episode(
         }
     }
     if !well_formed {
-        return episode_metrics(inst, instance, &[]);
+        return episode_metrics(inst, instance, &[], cfg.d_min);
     }
     for (uav, t) in invalid_moves(&paths) {
         out.push(Violation::IllegalMove { instance, uav, t });
     }
-    let m = episode_metrics(inst, instance, &paths);
+    let m = episode_metrics(inst, instance, &paths, cfg.d_min);
     if m.steps > cfg.max_steps {
         out.push(Violation::StepLimit {
             instance,
@@ -682,8 +688,8 @@ mod tests {
     #[test]
     fn summary_aggregates_successes_only() {
         let i = inst();
-        let ok = episode_metrics(&i, 0, &ep(&[A, B], Outcome::Success).pos_paths());
-        let none = episode_metrics(&i, 1, &[]);
+        let ok = episode_metrics(&i, 0, &ep(&[A, B], Outcome::Success).pos_paths(), D_MIN);
+        let none = episode_metrics(&i, 1, &[], D_MIN);
         let s = summarize(&[ok, none]);
         assert_eq!((s.episodes, s.successes, s.unsolved), (2, 1, 1));
         assert_eq!(s.success_rate, 0.5);
