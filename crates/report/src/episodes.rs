@@ -3,7 +3,7 @@
 //! environment's versioned trajectory format; keeping the metrics on this small type lets the
 //! learners' evaluation output and the classical planners' solutions share one code path.
 
-use pgl_env::{Grid, Pos};
+use pgl_env::{Dims, Grid, Pos};
 
 use crate::error::{ReportError, Result};
 
@@ -17,6 +17,23 @@ pub struct EpisodeRoutes {
     pub success: bool,
     /// `routes[i][t]`: UAV `i` at step `t`, starting at its start position.
     pub routes: Vec<Vec<Pos>>,
+}
+
+impl EpisodeRoutes {
+    /// The routes cut before their first position outside `dims`. Only a failed episode can
+    /// have one: a UAV that left the grid (an out-of-bounds collision) is recorded at its
+    /// off-grid position, which has no obstacle distance.
+    pub fn routes_on_map(&self, dims: Dims) -> Vec<Vec<Pos>> {
+        self.routes
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .copied()
+                    .take_while(|&p| dims.contains(p))
+                    .collect()
+            })
+            .collect()
+    }
 }
 
 /// The episodes of one trajectory file, labelled by the algorithm that produced them.
@@ -41,8 +58,9 @@ impl TrajectorySet {
         self.episodes.iter().find(|e| e.index == index)
     }
 
-    /// Checks that every episode has a map among `maps` and that its routes lie on it
-    /// (in bounds), so the metrics never index outside a grid.
+    /// Checks that every episode has a map among `maps` and that the routes of every
+    /// successful episode lie on it (in bounds). A failed episode may end off the grid (an
+    /// out-of-bounds collision); [`EpisodeRoutes::routes_on_map`] cuts that part.
     pub fn check_against(&self, maps: &[Grid]) -> Result<()> {
         for e in &self.episodes {
             let grid = maps.get(e.index).ok_or_else(|| {
@@ -53,6 +71,9 @@ impl TrajectorySet {
                     maps.len()
                 ))
             })?;
+            if !e.success {
+                continue;
+            }
             for (i, r) in e.routes.iter().enumerate() {
                 if let Some(p) = r.iter().find(|p| !grid.dims().contains(**p)) {
                     return Err(ReportError::Mismatch(format!(

@@ -6,7 +6,7 @@
 //!
 //! Episodes used: the successful ones by default (a failed episode's routes stop at a
 //! collision or the step limit, so their length means something else); `include_failed` keeps
-//! all of them.
+//! all of them, each route cut before its first off-grid position (an out-of-bounds collision).
 
 use std::collections::BTreeMap;
 
@@ -40,12 +40,15 @@ pub fn measure_set(
     set.check_against(maps)?;
     let mut episodes = Vec::new();
     for e in set.episodes.iter().filter(|e| e.success || include_failed) {
-        let m = episode_path_metrics(&maps[e.index], &e.routes, opts).ok_or_else(|| {
+        let grid = &maps[e.index];
+        let routes = e.routes_on_map(grid.dims());
+        let m = episode_path_metrics(grid, &routes, opts).ok_or_else(|| {
             ReportError::Mismatch(format!(
                 "{}: episode {} has no UAV or an empty route",
                 set.label, e.index
             ))
         })?;
+        // (a route whose start is already off the map is empty and reported above)
         episodes.push((e.index, e.success, m));
     }
     Ok(MeasuredSet {
@@ -235,6 +238,16 @@ mod tests {
             measure_set(&bad, &maps, &PathOptions::default(), false),
             Err(ReportError::Mismatch(_))
         ));
+        // The same route in a failed episode is an out-of-bounds collision: measured up to
+        // the grid's edge with --all-episodes.
+        let mut failed = bad.clone();
+        failed.episodes[0].success = false;
+        let m = measure_set(&failed, &maps, &PathOptions::default(), true).unwrap();
+        assert_eq!(m.episodes[0].2.per_uav[0].raw_length, 0.0);
+        assert!(measure_set(&failed, &maps, &PathOptions::default(), false)
+            .unwrap()
+            .episodes
+            .is_empty());
         let missing = TrajectorySet {
             label: "x".into(),
             episodes: vec![EpisodeRoutes {

@@ -11,6 +11,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use pgl_env::Pos;
+
 use crate::bspline::SmoothedPath;
 use crate::curve::CurveSpec;
 use crate::error::{ReportError, Result};
@@ -240,21 +242,21 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
             if !drawn.insert(s.label.clone()) {
                 continue; // one figure per algorithm: the first file of its label
             }
-            let smoothed: Vec<SmoothedPath> = e
-                .routes
+            let routes = e.routes_on_map(suite.maps[k].dims());
+            // Pairs of (route, smoothing); an empty route (a UAV recorded only off the map)
+            // is left out rather than shifting the others' colours.
+            let pairs: Vec<(&Vec<Pos>, SmoothedPath)> = routes
                 .iter()
                 .filter_map(|r| {
                     let f: Vec<[f64; 3]> = r
                         .iter()
                         .map(|p| [p.x as f64, p.y as f64, p.z as f64])
                         .collect();
-                    SmoothedPath::from_route(&f, req.options.samples_per_step)
+                    SmoothedPath::from_route(&f, req.options.samples_per_step).map(|s| (r, s))
                 })
                 .collect();
-            let views: Vec<RouteView> = e
-                .routes
+            let views: Vec<RouteView> = pairs
                 .iter()
-                .zip(&smoothed)
                 .map(|(raw, smoothed)| RouteView { raw, smoothed })
                 .collect();
             let outcome = if e.success { "success" } else { "failure" };
