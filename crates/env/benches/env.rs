@@ -46,9 +46,13 @@ fn batch_step(c: &mut Criterion) {
                 })
             },
         );
-        // A policy that hovers: episodes last until the time limit, so this measures pure
-        // stepping with few resets.
-        let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+        // A policy that hovers, with no time limit: pure stepping (observations with priors,
+        // state, avail, reward), no resets at all.
+        let hover_cfg = EnvConfig {
+            max_steps: usize::MAX,
+            ..cfg.clone()
+        };
+        let mut env = BatchEnv::new_train(&hover_cfg, B, 1).unwrap();
         let stay = vec![6u8; B * n];
         g.bench_function(BenchmarkId::new("hover", format!("{size}^3")), |b| {
             b.iter(|| {

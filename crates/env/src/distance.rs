@@ -21,8 +21,8 @@ pub struct DistanceField {
     dist: Vec<f32>,
 }
 
-/// A squared distance standing for "no obstacle on this line".
-const FAR: f64 = 1e20;
+/// A squared distance standing for "no obstacle on this line" (exact integers stay far below).
+const FAR: f32 = 1e12;
 
 impl DistanceField {
     /// The field with the grid boundary counted as obstacle (see the module doc).
@@ -37,34 +37,57 @@ impl DistanceField {
 
     fn build(grid: &Grid, boundary: bool) -> Self {
         let dims = grid.dims();
-        let mut sq: Vec<f64> = grid
-            .blocked()
-            .iter()
-            .map(|&b| if b { 0.0 } else { FAR })
-            .collect();
-        let n_max = dims.nx.max(dims.ny).max(dims.nz);
-        let mut scratch = Scratch::new(n_max + 2);
-        let strides = [1, dims.nx, dims.nx * dims.ny];
-        let lens = [dims.nx, dims.ny, dims.nz];
-        for axis in 0..3 {
-            let (n, stride) = (lens[axis], strides[axis]);
-            // Every line along `axis` starts at an index whose `axis` coordinate is 0.
-            for start in 0..dims.len() {
-                if (start / stride) % n != 0 {
-                    continue;
+        let (nx, ny, nz) = (dims.nx, dims.ny, dims.nz);
+        let mut sq = vec![FAR; dims.len()];
+        // Pass 1 (x, contiguous rows): the occupancy is binary, so the 1D squared distance is
+        // the square of the distance to the nearest obstacle in the row, found by two scans.
+        let blocked = grid.blocked();
+        for row in 0..ny * nz {
+            let o = row * nx;
+            let b = &blocked[o..o + nx];
+            let out = &mut sq[o..o + nx];
+            // Distance (in voxels) to the nearest obstacle on the left, then the right.
+            let mut last: Option<usize> = None;
+            for x in 0..nx {
+                if b[x] {
+                    last = Some(x);
                 }
-                scratch.line(&mut sq, start, stride, n, boundary);
+                let dl = match last {
+                    Some(l) => (x - l) as f32,
+                    None if boundary => (x + 1) as f32,
+                    None => f32::INFINITY,
+                };
+                out[x] = dl;
+            }
+            let mut next: Option<usize> = None;
+            for x in (0..nx).rev() {
+                if b[x] {
+                    next = Some(x);
+                }
+                let dr = match next {
+                    Some(r) => (r - x) as f32,
+                    None if boundary => (nx - x) as f32,
+                    None => f32::INFINITY,
+                };
+                let d = out[x].min(dr);
+                out[x] = if d.is_finite() { d * d } else { FAR };
+            }
+        }
+        // Passes 2 and 3 (y, then z): Felzenszwalb–Huttenlocher on gathered lines.
+        let mut scratch = Scratch::new(nx.max(ny).max(nz) + 2);
+        for z in 0..nz {
+            for x in 0..nx {
+                scratch.line(&mut sq, x + nx * ny * z, nx, ny, boundary);
+            }
+        }
+        for y in 0..ny {
+            for x in 0..nx {
+                scratch.line(&mut sq, x + nx * y, nx * ny, nz, boundary);
             }
         }
         let dist = sq
             .into_iter()
-            .map(|d| {
-                if d >= FAR {
-                    f32::INFINITY
-                } else {
-                    (d as f32).sqrt()
-                }
-            })
+            .map(|d| if d >= FAR { f32::INFINITY } else { d.sqrt() })
             .collect();
         Self { dims, dist }
     }
@@ -97,90 +120,101 @@ impl DistanceField {
 
 /// Buffers of the 1D transform, reused across lines.
 struct Scratch {
-    f: Vec<f64>,
-    d: Vec<f64>,
+    /// Input samples `f[q]` (squared distances; `FAR_I` = none).
+    f: Vec<i64>,
+    d: Vec<i64>,
+    /// Roots of the parabolas of the lower envelope.
     v: Vec<usize>,
-    z: Vec<f64>,
 }
+
+/// Integer stand-in for "no obstacle on this line" in [`Scratch`].
+const FAR_I: i64 = i64::MAX / 4;
 
 impl Scratch {
     fn new(n: usize) -> Self {
         Self {
-            f: vec![0.0; n],
-            d: vec![0.0; n],
+            f: vec![0; n],
+            d: vec![0; n],
             v: vec![0; n],
-            z: vec![0.0; n + 1],
         }
     }
 
     /// Transforms one line of `n` samples `sq[start + k * stride]` in place. With `boundary`,
     /// two virtual obstacle samples (value 0) sit at positions `-1` and `n`.
-    fn line(&mut self, sq: &mut [f64], start: usize, stride: usize, n: usize, boundary: bool) {
+    fn line(&mut self, sq: &mut [f32], start: usize, stride: usize, n: usize, boundary: bool) {
         let off = usize::from(boundary);
         let m = n + 2 * off;
         if boundary {
-            self.f[0] = 0.0;
-            self.f[m - 1] = 0.0;
+            self.f[0] = 0;
+            self.f[m - 1] = 0;
         }
+        let mut any = boundary;
         for k in 0..n {
-            self.f[k + off] = sq[start + k * stride];
+            let v = sq[start + k * stride];
+            self.f[k + off] = if v < FAR {
+                any = true;
+                v as i64
+            } else {
+                FAR_I
+            };
+        }
+        if !any {
+            return; // nothing finite on this line: it stays FAR
         }
         self.envelope(m);
         for k in 0..n {
-            sq[start + k * stride] = self.d[k + off];
+            sq[start + k * stride] = self.d[k + off] as f32;
         }
     }
 
     /// Felzenszwalb–Huttenlocher: `d[q] = min_p (q - p)² + f[p]` over `p` in `0..m`, via the
-    /// lower envelope of the parabolas rooted at the finite samples.
+    /// lower envelope of the parabolas rooted at the finite samples. All arithmetic is exact
+    /// integer arithmetic: the intersection `s(p, q) = (g(q) − g(p)) / (2 (q − p))` with
+    /// `g(p) = f[p] + p²` is never divided out, comparisons between intersections are made by
+    /// cross-multiplication.
     fn envelope(&mut self, m: usize) {
-        let (f, d, v, z) = (&self.f, &mut self.d, &mut self.v, &mut self.z);
-        // Only finite samples root a parabola; if none exists the whole line stays FAR.
-        let mut k: isize = -1;
-        for q in 0..m {
-            if f[q] >= FAR {
+        let (f, d, v) = (&self.f, &mut self.d, &mut self.v);
+        let g = |p: usize| f[p] + (p * p) as i64;
+        let Some(q0) = (0..m).find(|&q| f[q] < FAR_I) else {
+            d[..m].fill(FAR_I);
+            return;
+        };
+        // v[0..=k] are the envelope's parabolas, left to right; parabola v[i] is lowest
+        // between s(v[i-1], v[i]) and s(v[i], v[i+1]).
+        let mut k = 0usize;
+        v[0] = q0;
+        for q in q0 + 1..m {
+            if f[q] >= FAR_I {
                 continue;
             }
-            if k < 0 {
-                k = 0;
-                v[0] = q;
-                z[0] = f64::NEG_INFINITY;
-                z[1] = f64::INFINITY;
-                continue;
-            }
-            let fq = f[q] + (q * q) as f64;
-            loop {
-                let p = v[k as usize];
-                let s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
-                if s <= z[k as usize] && k > 0 {
+            let gq = g(q);
+            // Pop v[k] while s(v[k], q) <= s(v[k-1], v[k]).
+            while k > 0 {
+                let (p, pp) = (v[k], v[k - 1]);
+                let lhs = (gq - g(p)) * (p - pp) as i64;
+                let rhs = (g(p) - g(pp)) * (q - p) as i64;
+                if lhs <= rhs {
                     k -= 1;
-                    continue;
-                }
-                if s <= z[k as usize] {
-                    // k == 0 and the new parabola dominates everywhere.
-                    v[0] = q;
-                    z[0] = f64::NEG_INFINITY;
-                    z[1] = f64::INFINITY;
+                } else {
                     break;
                 }
-                k += 1;
-                v[k as usize] = q;
-                z[k as usize] = s;
-                z[k as usize + 1] = f64::INFINITY;
-                break;
             }
-        }
-        if k < 0 {
-            d[..m].fill(FAR);
-            return;
+            k += 1;
+            v[k] = q;
         }
         let mut j = 0usize;
         for q in 0..m {
-            while z[j + 1] < q as f64 {
-                j += 1;
+            // Advance while s(v[j], v[j+1]) < q, i.e. g(b) − g(a) < 2 q (b − a).
+            while j < k {
+                let (a, b) = (v[j], v[j + 1]);
+                if g(b) - g(a) < 2 * (q as i64) * (b - a) as i64 {
+                    j += 1;
+                } else {
+                    break;
+                }
             }
             let p = v[j];
-            let dq = q as f64 - p as f64;
+            let dq = q as i64 - p as i64;
             d[q] = dq * dq + f[p];
         }
     }

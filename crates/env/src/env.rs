@@ -299,7 +299,7 @@ impl Env {
         // Safety measures over the UAVs that were flying during this step.
         let df = &self.inst.distance;
         let mut min_o = f32::INFINITY;
-        let mut min_u = f32::INFINITY;
+        let mut min_u2 = i64::MAX;
         for i in 0..n {
             if self.was_arrived[i] {
                 continue;
@@ -307,10 +307,15 @@ impl Env {
             min_o = min_o.min(df.get(self.pos[i]));
             for j in 0..n {
                 if j != i {
-                    min_u = min_u.min(self.pos[i].dist(self.pos[j]));
+                    min_u2 = min_u2.min(self.pos[i].dist2(self.pos[j]));
                 }
             }
         }
+        let min_u = if min_u2 == i64::MAX {
+            f32::INFINITY
+        } else {
+            (min_u2 as f32).sqrt()
+        };
         let m = StepMeasures {
             d_g_before,
             d_g_after: self.team_distance(),
@@ -376,13 +381,17 @@ impl Env {
 
     fn track_safety(&mut self) {
         let n = self.pos.len();
+        let mut min2 = i64::MAX;
         for i in 0..n {
             self.min_obstacle_seen = self
                 .min_obstacle_seen
                 .min(self.inst.distance.get(self.pos[i]));
             for j in i + 1..n {
-                self.min_uav_seen = self.min_uav_seen.min(self.pos[i].dist(self.pos[j]));
+                min2 = min2.min(self.pos[i].dist2(self.pos[j]));
             }
+        }
+        if min2 != i64::MAX {
+            self.min_uav_seen = self.min_uav_seen.min((min2 as f32).sqrt());
         }
     }
 
@@ -419,12 +428,35 @@ impl Env {
             o[l.target_dist] = p.dist(tg) / diag;
             o[l.arrived] = f32::from(u8::from(self.arrived[i]));
             o[l.obstacle_dist] = self.inst.distance.get(p).min(r) / r;
-            for (k, a) in Action::MOVES.into_iter().enumerate() {
-                let mut q = p;
+            // Rays along the six moves on flat indices: `room` voxels remain inside the grid
+            // in that direction, `stride` is the index offset of one move.
+            let base = if d.contains(p) {
+                d.index(p) as isize
+            } else {
+                0
+            };
+            let (x, y, z) = (p.x, p.y, p.z);
+            let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
+            let sxy = (d.nx * d.ny) as isize;
+            let rays6 = [
+                (nx - 1 - x, 1isize),
+                (x, -1),
+                (ny - 1 - y, d.nx as isize),
+                (y, -(d.nx as isize)),
+                (nz - 1 - z, sxy),
+                (z, -sxy),
+            ];
+            // A UAV that just left the grid (terminal collision) sees no free voxel at all.
+            let inside = d.contains(p);
+            for (k, (room, stride)) in rays6.into_iter().enumerate() {
+                if !inside {
+                    break;
+                }
                 let mut c = 0;
-                while c < rays {
-                    q = q.step(a);
-                    if !grid.is_free(q) {
+                let mut i = base;
+                while c < rays.min(room) {
+                    i += stride;
+                    if grid.is_blocked_index(i as usize) {
                         break;
                     }
                     c += 1;

@@ -222,8 +222,21 @@ fn clutter(b: &mut Builder, budget: usize, rng: &mut ChaCha8Rng) {
     if want == 0 || free == 0 {
         return;
     }
-    // One Bernoulli draw per free voxel would overshoot or undershoot; selection sampling
-    // (Knuth's algorithm S) picks exactly `want` of the `free` voxels uniformly, in one pass.
+    // Exactly `want` uniformly chosen free voxels (one Bernoulli draw per voxel would miss the
+    // budget). Sparse case: rejection sampling of random indices, O(want). Dense case:
+    // selection sampling (Knuth's algorithm S), one pass.
+    if want * 2 <= free {
+        let mut placed = 0;
+        while placed < want {
+            let i = rng.gen_range(0..b.blocked.len());
+            if !b.blocked[i] {
+                b.blocked[i] = true;
+                b.count += 1;
+                placed += 1;
+            }
+        }
+        return;
+    }
     let mut need = want.min(free);
     let mut left = free;
     for i in 0..b.blocked.len() {

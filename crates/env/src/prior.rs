@@ -62,37 +62,105 @@ pub struct PriorInput<'a> {
     pub r_o: f32,
 }
 
+/// Chebyshev (L∞) distance: a 6-connected path changes it by at most 1 per node, which lets
+/// the scans below skip path stretches that cannot come within r_o.
+#[inline]
+fn linf(a: Pos, b: Pos) -> i32 {
+    (a.x - b.x)
+        .abs()
+        .max((a.y - b.y).abs())
+        .max((a.z - b.z).abs())
+}
+
+/// Visible other UAVs kept on the stack; with more, visibility is tested per node instead.
+const VISIBLE_BUF: usize = 16;
+
 /// Writes the K-entry prior vector into `out` (`out.len() == K * PRIOR_ENTRY`); returns the
-/// number of valid entries.
+/// number of valid entries. Same result as the definition in the module doc (tested against
+/// a direct implementation), but it skips path stretches that cannot be within r_o: a node at
+/// L∞ distance `D > ⌊r_o⌋` is followed by at least `D − ⌊r_o⌋` nodes that are not visible
+/// either. The path must be 6-connected (as A* paths are).
 pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
     out.fill(0.0);
     let k_max = out.len() / PRIOR_ENTRY;
+    let (path, p) = (inp.path, inp.pos);
     let r = inp.r_o;
     let r2 = r * r;
-    let mut k = 0;
-    let start = first_ahead(inp.path, inp.pos);
-    for &node in &inp.path[start..] {
-        if k == k_max {
-            break;
+    let big_r = r.floor() as i32;
+    // Nearest node (ties: the later one) among the nodes within L∞ ≤ ⌊r_o⌋, which contain
+    // every node within Euclidean r_o. None there: nothing is visible.
+    let mut best: Option<(usize, i64)> = None;
+    let mut j = 0;
+    while j < path.len() {
+        let d = linf(path[j], p);
+        if d > big_r {
+            j += (d - big_r) as usize;
+            continue;
         }
-        let d2 = node.dist2(inp.pos) as f32;
+        let d2 = path[j].dist2(p);
+        if best.map_or(true, |(_, b)| d2 <= b) {
+            best = Some((j, d2));
+        }
+        j += 1;
+    }
+    let Some((nearest, nearest_d2)) = best else {
+        return 0;
+    };
+    if nearest_d2 as f32 > r2 {
+        return 0;
+    }
+    let start = if nearest_d2 == 0 && nearest + 1 < path.len() {
+        nearest + 1
+    } else {
+        nearest
+    };
+    let mut vis = [Pos::default(); VISIBLE_BUF];
+    let mut n_vis = 0;
+    let mut overflow = false;
+    for (k, &o) in inp.uavs.iter().enumerate() {
+        if k != inp.me && o.dist2(p) as f32 <= r2 {
+            if n_vis < VISIBLE_BUF {
+                vis[n_vis] = o;
+                n_vis += 1;
+            } else {
+                overflow = true;
+            }
+        }
+    }
+    let mut k = 0;
+    let mut j = start;
+    while j < path.len() && k < k_max {
+        let node = path[j];
+        let d = linf(node, p);
+        if d > big_r {
+            j += (d - big_r) as usize;
+            continue;
+        }
+        j += 1;
+        let d2 = node.dist2(p) as f32;
         if d2 > r2 {
             continue;
         }
         let d_o = inp.distance.get(node).min(r);
-        let mut d_u = r;
-        for (k, &o) in inp.uavs.iter().enumerate() {
-            if k != inp.me && o.dist2(inp.pos) as f32 <= r2 {
-                d_u = d_u.min(node.dist(o));
+        let mut du2 = r2;
+        if overflow {
+            for (m, &o) in inp.uavs.iter().enumerate() {
+                if m != inp.me && o.dist2(p) as f32 <= r2 {
+                    du2 = du2.min(node.dist2(o) as f32);
+                }
+            }
+        } else {
+            for &o in &vis[..n_vis] {
+                du2 = du2.min(node.dist2(o) as f32);
             }
         }
         let d_ref = d2.sqrt();
         let d_g = node.dist(inp.target);
         let e = &mut out[k * PRIOR_ENTRY..(k + 1) * PRIOR_ENTRY];
-        e[0] = (node.x - inp.pos.x) as f32 / r;
-        e[1] = (node.y - inp.pos.y) as f32 / r;
-        e[2] = (node.z - inp.pos.z) as f32 / r;
-        e[3] = omega(d_o, d_u, d_ref, d_g) / (2.0 * r);
+        e[0] = (node.x - p.x) as f32 / r;
+        e[1] = (node.y - p.y) as f32 / r;
+        e[2] = (node.z - p.z) as f32 / r;
+        e[3] = omega(d_o, du2.sqrt(), d_ref, d_g) / (2.0 * r);
         e[4] = 1.0;
         k += 1;
     }
@@ -155,5 +223,89 @@ mod tests {
         let w = (3.0 + 2f32.sqrt()) / (3.0 + 3.0 + 1.0);
         assert!((out[2 * PRIOR_ENTRY + 3] - w / 6.0).abs() < 1e-6);
         assert!(out[3 * PRIOR_ENTRY..].iter().all(|&v| v == 0.0));
+    }
+
+    /// The definition, written directly: Ω from `first_ahead` on, first K, no skipping.
+    fn reference(inp: &PriorInput<'_>, k_max: usize) -> Vec<f32> {
+        let r = inp.r_o;
+        let mut out = vec![0.0; k_max * PRIOR_ENTRY];
+        let mut k = 0;
+        for &node in &inp.path[first_ahead(inp.path, inp.pos)..] {
+            if k == k_max || node.dist(inp.pos) > r {
+                if k == k_max {
+                    break;
+                }
+                continue;
+            }
+            let d_u = inp
+                .uavs
+                .iter()
+                .enumerate()
+                .filter(|&(m, o)| m != inp.me && o.dist(inp.pos) <= r)
+                .map(|(_, o)| node.dist(*o))
+                .fold(r, f32::min);
+            let w = omega(
+                inp.distance.get(node).min(r),
+                d_u,
+                node.dist(inp.pos),
+                node.dist(inp.target),
+            );
+            let e = &mut out[k * PRIOR_ENTRY..(k + 1) * PRIOR_ENTRY];
+            e[0] = (node.x - inp.pos.x) as f32 / r;
+            e[1] = (node.y - inp.pos.y) as f32 / r;
+            e[2] = (node.z - inp.pos.z) as f32 / r;
+            e[3] = w / (2.0 * r);
+            e[4] = 1.0;
+            k += 1;
+        }
+        out
+    }
+
+    #[test]
+    fn fast_prior_matches_the_definition() {
+        use crate::world::{make_instance, WorldConfig};
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut non_empty = 0;
+        for seed in 0..10 {
+            let inst = make_instance(&WorldConfig::cube(14), seed).unwrap();
+            let d = inst.dims();
+            for _ in 0..200 {
+                let uavs: Vec<Pos> = (0..4).map(|_| d.pos(rng.gen_range(0..d.len()))).collect();
+                // Half the time stand near the path, where the prior is non-empty.
+                let me = rng.gen_range(0..4);
+                let path = &inst.ref_paths[me];
+                let mut uavs = uavs;
+                if rng.gen_bool(0.5) {
+                    let q = path[rng.gen_range(0..path.len())];
+                    uavs[me] = Pos::new(
+                        q.x + rng.gen_range(-2..=2),
+                        q.y + rng.gen_range(-2..=2),
+                        q.z,
+                    );
+                }
+                for r_o in [3.0, 2.5] {
+                    let inp = PriorInput {
+                        path,
+                        pos: uavs[me],
+                        target: inst.scenario.targets[me],
+                        uavs: &uavs,
+                        me,
+                        distance: &inst.distance,
+                        r_o,
+                    };
+                    let mut fast = vec![0.0; 6 * PRIOR_ENTRY];
+                    non_empty += usize::from(write_prior(&inp, &mut fast) > 0);
+                    let want = reference(&inp, 6);
+                    for (a, b) in fast.iter().zip(&want) {
+                        assert!((a - b).abs() < 1e-6, "{fast:?} vs {want:?}");
+                    }
+                }
+            }
+        }
+        assert!(
+            non_empty > 1000,
+            "only {non_empty} of 4000 cases saw the path"
+        );
     }
 }

@@ -114,26 +114,54 @@ impl ScenarioConfig {
 /// free voxel `i`, `u32::MAX` for obstacles. Two free voxels are mutually reachable iff their
 /// labels are equal.
 pub fn components(grid: &Grid) -> Vec<u32> {
+    const BLOCKED: u32 = u32::MAX;
+    const UNSEEN: u32 = u32::MAX - 1;
     let d = grid.dims();
-    let mut label = vec![u32::MAX; d.len()];
+    // Flood fill on a copy padded with one blocked layer on every side: neighbours are then
+    // plain index offsets with no bounds checks.
+    let (px, py) = (d.nx + 2, d.ny + 2);
+    let pad = |x: usize, y: usize, z: usize| (x + 1) + px * ((y + 1) + py * (z + 1));
+    let mut lab = vec![BLOCKED; px * py * (d.nz + 2)];
+    let blocked = grid.blocked();
+    for z in 0..d.nz {
+        for y in 0..d.ny {
+            let row = d.nx * (y + d.ny * z);
+            let prow = pad(0, y, z);
+            for x in 0..d.nx {
+                if !blocked[row + x] {
+                    lab[prow + x] = UNSEEN;
+                }
+            }
+        }
+    }
+    let offsets = [1, px, px * py];
     let mut stack = Vec::new();
     let mut next = 0u32;
-    for s in 0..d.len() {
-        if grid.is_blocked_index(s) || label[s] != u32::MAX {
+    for s in 0..lab.len() {
+        if lab[s] != UNSEEN {
             continue;
         }
-        label[s] = next;
+        lab[s] = next;
         stack.push(s);
         while let Some(i) = stack.pop() {
-            for q in grid.free_neighbours(d.pos(i)) {
-                let j = d.index(q);
-                if label[j] == u32::MAX {
-                    label[j] = next;
-                    stack.push(j);
+            for o in offsets {
+                for j in [i - o, i + o] {
+                    if lab[j] == UNSEEN {
+                        lab[j] = next;
+                        stack.push(j);
+                    }
                 }
             }
         }
         next += 1;
+    }
+    let mut label = vec![BLOCKED; d.len()];
+    for z in 0..d.nz {
+        for y in 0..d.ny {
+            let row = d.nx * (y + d.ny * z);
+            let prow = pad(0, y, z);
+            label[row..row + d.nx].copy_from_slice(&lab[prow..prow + d.nx]);
+        }
     }
     label
 }
@@ -148,39 +176,45 @@ pub fn place_scenario(
     let d = grid.dims();
     let n = cfg.n_uavs;
     let slab = (d.nx / 5).max(1);
-    let in_start_region = |p: Pos| match cfg.placement {
-        Placement::Uniform => true,
-        Placement::Cross => (p.x as usize) < slab,
+    // The free voxels of each region, as flat indices.
+    let pool = |xs: std::ops::Range<usize>| {
+        let mut out = Vec::new();
+        for z in 0..d.nz {
+            for y in 0..d.ny {
+                let row = d.nx * (y + d.ny * z);
+                for i in row + xs.start..row + xs.end {
+                    if !grid.is_blocked_index(i) {
+                        out.push(i as u32);
+                    }
+                }
+            }
+        }
+        out
     };
-    let in_target_region = |p: Pos| match cfg.placement {
-        Placement::Uniform => true,
-        Placement::Cross => p.x as usize >= d.nx - slab,
+    let (start_pool, target_pool) = match cfg.placement {
+        Placement::Uniform => {
+            let all = pool(0..d.nx);
+            (all.clone(), all)
+        }
+        Placement::Cross => (pool(0..slab), pool(d.nx - slab..d.nx)),
     };
-    let mut start_pool = Vec::new();
-    let mut target_pool = Vec::new();
-    for i in 0..d.len() {
-        if grid.is_blocked_index(i) {
-            continue;
-        }
-        let p = d.pos(i);
-        if in_start_region(p) {
-            start_pool.push(i as u32);
-        }
-        if in_target_region(p) {
-            target_pool.push(i as u32);
-        }
-    }
     let free = grid.dims().len() - grid.obstacle_count();
-    let available = match cfg.placement {
-        Placement::Uniform => free,
-        Placement::Cross => start_pool.len().min(target_pool.len()) * 2,
-    };
-    if available < 2 * n {
-        return Err(EnvError::TooManyUavs {
-            n_uavs: n,
-            needed: 2 * n,
-            available,
-        });
+    match cfg.placement {
+        Placement::Uniform if free < 2 * n => {
+            return Err(EnvError::TooManyUavs {
+                n_uavs: n,
+                needed: 2 * n,
+                available: free,
+            });
+        }
+        Placement::Cross if start_pool.len().min(target_pool.len()) < n => {
+            return Err(EnvError::TooManyUavs {
+                n_uavs: n,
+                needed: n,
+                available: start_pool.len().min(target_pool.len()),
+            });
+        }
+        _ => {}
     }
     // No two voxels are farther apart than the grid diagonal (for both placements the two
     // regions reach opposite corners), so an impossible distance fails at once.
