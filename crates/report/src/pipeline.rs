@@ -243,21 +243,26 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
                 continue; // one figure per algorithm: the first file of its label
             }
             let routes = e.routes_on_map(suite.maps[k].dims());
-            // Pairs of (route, smoothing); an empty route (a UAV recorded only off the map)
-            // is left out rather than shifting the others' colours.
-            let pairs: Vec<(&Vec<Pos>, SmoothedPath)> = routes
+            // (UAV, route, smoothing); an empty route (a UAV recorded only off the map) is
+            // left out.
+            let smoothed: Vec<(usize, &Vec<Pos>, SmoothedPath)> = routes
                 .iter()
-                .filter_map(|r| {
+                .enumerate()
+                .filter_map(|(i, r)| {
                     let f: Vec<[f64; 3]> = r
                         .iter()
                         .map(|p| [p.x as f64, p.y as f64, p.z as f64])
                         .collect();
-                    SmoothedPath::from_route(&f, req.options.samples_per_step).map(|s| (r, s))
+                    SmoothedPath::from_route(&f, req.options.samples_per_step).map(|s| (i, r, s))
                 })
                 .collect();
-            let views: Vec<RouteView> = pairs
+            let views: Vec<RouteView> = smoothed
                 .iter()
-                .map(|(raw, smoothed)| RouteView { raw, smoothed })
+                .map(|(i, raw, smoothed)| RouteView {
+                    raw,
+                    smoothed,
+                    target: suite.targets[k].get(*i).copied(),
+                })
                 .collect();
             let outcome = if e.success { "success" } else { "failure" };
             let title = format!("{}, instance {k} ({outcome})", display_name(&s.label));

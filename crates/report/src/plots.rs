@@ -229,19 +229,25 @@ pub fn curve_plot(bands: &[Band], title: &str, y_label: &str, y_scale: f64) -> S
 pub struct RouteView<'a> {
     pub raw: &'a [Pos],
     pub smoothed: &'a SmoothedPath,
+    /// The UAV's target from the suite (drawn ■); when the route ends elsewhere (a failed
+    /// episode) its end is drawn ×.
+    pub target: Option<Pos>,
 }
 
 /// Top (x–y) and side (x–z) orthographic projections of one episode over its map. Obstacle
 /// cells are shaded by how many obstacle voxels the projection ray crosses (darker = more).
 pub fn trajectory_plot(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> String {
     let d = grid.dims();
-    let cell = (300.0 / d.nx.max(d.ny).max(d.nz).max(1) as f64).clamp(4.0, 24.0);
+    // About 300 px per panel whatever the grid size; markers scale with the cell.
+    let cell = (300.0 / d.nx.max(d.ny).max(d.nz).max(1) as f64).clamp(4.0, 60.0);
+    let marker = (cell * 0.3).clamp(3.0, 7.0);
     let panel_w = d.nx as f64 * cell;
     let (top_h, side_h) = (d.ny as f64 * cell, d.nz as f64 * cell);
     let (margin, gap) = (50.0, 60.0);
     // One legend line per UAV plus the key line.
-    let legend_h = 20.0 * (routes.len() + 1) as f64;
-    let width = margin * 2.0 + panel_w * 2.0 + gap;
+    let legend_h = 20.0 * (routes.len() + 2) as f64;
+    // Wide enough for the key lines even on a tiny grid.
+    let width = (margin * 2.0 + panel_w * 2.0 + gap).max(560.0);
     let height = margin + 30.0 + top_h.max(side_h) + 50.0 + legend_h;
     let mut svg = Svg::new(width, height);
     svg.text(width / 2.0, 26.0, 15.0, "middle", 0.0, title);
@@ -326,21 +332,39 @@ pub fn trajectory_plot(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> St
             let solid = format!("stroke:{color};stroke-width:2");
             let pts: Vec<(f64, f64)> = r.smoothed.points.iter().map(|&p| project(p)).collect();
             svg.polyline(&pts, &solid);
-            if let (Some(&s), Some(&t)) = (raw.first(), raw.last()) {
+            if let Some(&s) = raw.first() {
                 svg.circle(
                     project(s),
-                    cell * 0.35 + 2.0,
+                    marker,
                     &format!("fill:#ffffff;stroke:{color};stroke-width:2"),
                 );
-                let (tx, ty) = project(t);
-                let half = cell * 0.35 + 2.0;
+            }
+            let end = r.raw.last().copied();
+            if let Some(t) = r.target.or(end) {
+                let (tx, ty) = project([t.x as f64, t.y as f64, t.z as f64]);
                 svg.rect(
-                    tx - half,
-                    ty - half,
-                    2.0 * half,
-                    2.0 * half,
+                    tx - marker,
+                    ty - marker,
+                    2.0 * marker,
+                    2.0 * marker,
                     &format!("fill:{color};stroke:none"),
                 );
+            }
+            if let (Some(e), Some(t)) = (end, r.target) {
+                if e != t {
+                    let (ex, ey) = project([e.x as f64, e.y as f64, e.z as f64]);
+                    let style = format!("stroke:{color};stroke-width:2.5");
+                    svg.line(
+                        (ex - marker, ey - marker),
+                        (ex + marker, ey + marker),
+                        &style,
+                    );
+                    svg.line(
+                        (ex - marker, ey + marker),
+                        (ex + marker, ey - marker),
+                        &style,
+                    );
+                }
             }
         }
         let ly = margin + 20.0 + top_h.max(side_h) + 44.0 + 20.0 * i as f64;
@@ -369,8 +393,15 @@ pub fn trajectory_plot(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> St
         11.0,
         "start",
         0.0,
-        "○ start, ■ target; solid: cubic B-spline, dashed: raw voxel route; grey: obstacle \
-         voxels along the view axis (darker = more)",
+        "○ start, ■ target, × end of a route that missed its target; solid: cubic B-spline,",
+    );
+    svg.text(
+        margin,
+        key_y + 16.0,
+        11.0,
+        "start",
+        0.0,
+        "dashed: raw voxel route; grey: obstacle voxels along the view axis (darker = more)",
     );
     svg.finish()
 }
@@ -430,6 +461,7 @@ mod tests {
             &[RouteView {
                 raw: &route,
                 smoothed: &sm,
+                target: Some(Pos::new(5, 0, 1)),
             }],
             "episode 0",
         );
@@ -438,5 +470,18 @@ mod tests {
         // Raw and smoothed polylines in both panels.
         assert_eq!(svg.matches("<polyline").count(), 4);
         assert!(svg.contains("UAV 0: 5.0 voxels raw, 5.0 smoothed"));
+        // Only the legend swatch is a <line>; a route that misses its target adds a × (two
+        // lines) in each panel.
+        assert_eq!(svg.matches("<line").count(), 1);
+        let missed = trajectory_plot(
+            &g,
+            &[RouteView {
+                raw: &route,
+                smoothed: &sm,
+                target: Some(Pos::new(5, 4, 3)),
+            }],
+            "episode 0",
+        );
+        assert_eq!(missed.matches("<line").count(), 5);
     }
 }

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use pgl_env::{Grid, Outcome, SuiteFile, TrajectoryFile};
+use pgl_env::{Grid, Outcome, Pos, SuiteFile, TrajectoryFile};
 
 use crate::episodes::{EpisodeRoutes, TrajectorySet};
 use crate::error::{ReportError, Result};
@@ -20,6 +20,8 @@ pub struct LoadedSuite {
     pub fingerprint: String,
     /// `maps[k]`: the occupancy grid of instance `k`.
     pub maps: Vec<Grid>,
+    /// `targets[k][i]`: the target of UAV `i` in instance `k`.
+    pub targets: Vec<Vec<Pos>>,
 }
 
 /// Reads and fully checks a suite file (format, version, runs, fingerprint).
@@ -34,6 +36,10 @@ pub fn load_suite(path: &Path) -> Result<LoadedSuite> {
         path: path.to_path_buf(),
         size: file.size,
         fingerprint: file.fingerprint.clone(),
+        targets: instances
+            .iter()
+            .map(|i| i.scenario.targets.clone())
+            .collect(),
         maps: instances.into_iter().map(|i| i.grid).collect(),
     })
 }
