@@ -1,6 +1,7 @@
 //! Scaling table for docs/perf/planners.md: CBS (and PP, independent A*) on generated suites of
 //! several sizes and UAV counts. Prints one Markdown row per (size, UAVs): instances solved and
-//! proven optimal within the budget, total and worst CBS time, mean gap of the optimum over the
+//! proven optimal within the budget, total CBS time (building each `Problem`'s tables
+//! included, and that part alone) and the worst instance's, mean gap of the optimum over the
 //! independent lower bound, PP's success rate and its mean excess over the CBS optimum, and how
 //! often the independent A* paths already collide.
 //!
@@ -41,8 +42,8 @@ fn main() {
         cfg.max_nodes
     );
     println!();
-    println!("| size | UAVs | placement | density | CBS optimal | CBS total s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| size | UAVs | placement | density | CBS optimal | CBS total s | of which tables s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for case in cases {
         let (size, n) = (case.size, case.n);
         let mut world = WorldConfig::cube(size);
@@ -56,7 +57,7 @@ fn main() {
         let insts = Suite::with_world(size, 7, count, world)
             .instances()
             .expect("suite generates");
-        let (mut optimal, mut total, mut worst) = (0usize, 0.0f64, 0.0f64);
+        let (mut optimal, mut total, mut worst, mut tables) = (0usize, 0.0f64, 0.0f64, 0.0f64);
         let (mut soc_sum, mut lb_sum) = (0u64, 0u64);
         let (mut pp_solved, mut pp_soc, mut pp_ref) = (0usize, 0u64, 0u64);
         let mut collide = 0usize;
@@ -69,6 +70,7 @@ fn main() {
                 DEFAULT_MAX_STEPS,
             )
             .expect("valid instance");
+            tables += clock.elapsed().as_secs_f64();
             let out = plan_cbs(&pr, &cfg);
             let dt = clock.elapsed().as_secs_f64();
             total += dt;
@@ -98,7 +100,7 @@ fn main() {
             }
         };
         println!(
-            "| {size}³ | {n} | {:?} | {} | {optimal}/{count} | {total:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
+            "| {size}³ | {n} | {:?} | {} | {optimal}/{count} | {total:.3} | {tables:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
             world_placement(&case),
             case.density.map_or("default".to_string(), |d| d.to_string()),
             ratio(soc_sum, lb_sum),

@@ -1,5 +1,6 @@
 //! The search graph every planner in this crate walks: the free voxels of a `pgl_env::Grid` as
-//! flat `u32` cell indices with a precomputed 6-neighbour table, and the exact goal-distance
+//! flat `u32` cell indices in a blocked-border padded box (neighbours by fixed offsets, no
+//! bounds checks), and the exact goal-distance
 //! tables (one BFS per target) that serve as the perfect heuristic of every low-level search.
 //!
 //! Sits between the environment's grid and the planners: built once per instance, shared
@@ -8,70 +9,72 @@
 
 use pgl_env::{Dims, Grid, Pos};
 
-/// A flat voxel index (`Dims::index`), the unit every search in this crate works in.
+/// A flat cell index of the search graph (see [`Graph`]: the grid padded by one blocked voxel
+/// on every side), the unit every search in this crate works in. Convert with [`Graph::cell`]
+/// and [`Graph::pos`]; it is *not* `Dims::index`.
 pub type Cell = u32;
 
-/// Marks "no neighbour" in [`Graph::neighbours`] and "unreachable" in [`GoalDistances`].
+/// Marks "unreachable" in [`GoalDistances`] and "none" elsewhere.
 pub const NONE: u32 = u32::MAX;
 
 /// The 6-connected free-space graph of a grid.
+///
+/// Layout: the grid is embedded in a box one voxel larger on every side whose border is
+/// blocked, so the six neighbours of any free cell are always `cell ± 1`, `± px`, `± px·py`
+/// (with `px = nx + 2`, `py = ny + 2`) and no move needs a bounds check. One byte per cell:
+/// the whole graph of a 40³ map is 74 KB and stays in L2 during the searches.
 #[derive(Clone, Debug)]
 pub struct Graph {
     dims: Dims,
+    /// `(nx + 2, ny + 2, nz + 2)`.
+    padded: Dims,
+    /// `free[c]`: cell `c` is inside the grid and not an obstacle.
     free: Vec<bool>,
-    /// For each cell, its free neighbours in `Action::MOVES` order, `NONE` where blocked or
-    /// off the grid. Obstacle cells have no neighbours.
-    nbrs: Vec<[Cell; 6]>,
+    /// Neighbour offsets in `Action::MOVES` order: +x, -x, +y, -y, +z, -z.
+    offsets: [i64; 6],
 }
 
 impl Graph {
-    /// Builds the neighbour table of `grid` (O(voxels), one pass in index order).
+    /// Builds the padded occupancy of `grid` (O(voxels)).
     pub fn new(grid: &Grid) -> Self {
         let dims = grid.dims();
+        let padded = Dims::new(dims.nx + 2, dims.ny + 2, dims.nz + 2);
+        let mut free = vec![false; padded.len()];
         let blocked = grid.blocked();
-        let free: Vec<bool> = blocked.iter().map(|&b| !b).collect();
-        let mut nbrs = vec![[NONE; 6]; dims.len()];
-        let (sx, sy) = (1usize, dims.nx);
-        let sz = dims.nx * dims.ny;
-        let mut i = 0usize;
+        // Rows of x are contiguous in both layouts: copy row by row.
         for z in 0..dims.nz {
             for y in 0..dims.ny {
-                for x in 0..dims.nx {
-                    if free[i] {
-                        // Same order as `Action::MOVES`: +x, -x, +y, -y, +z, -z.
-                        let cand = [
-                            (x + 1 < dims.nx).then(|| i + sx),
-                            (x > 0).then(|| i - sx),
-                            (y + 1 < dims.ny).then(|| i + sy),
-                            (y > 0).then(|| i - sy),
-                            (z + 1 < dims.nz).then(|| i + sz),
-                            (z > 0).then(|| i - sz),
-                        ];
-                        let slot = &mut nbrs[i];
-                        for (k, c) in cand.into_iter().enumerate() {
-                            if let Some(j) = c.filter(|&j| free[j]) {
-                                slot[k] = j as Cell;
-                            }
-                        }
-                    }
-                    i += 1;
+                let src = dims.nx * (y + dims.ny * z);
+                let dst = 1 + padded.nx * ((y + 1) + padded.ny * (z + 1));
+                for (f, &b) in free[dst..dst + dims.nx]
+                    .iter_mut()
+                    .zip(&blocked[src..src + dims.nx])
+                {
+                    *f = !b;
                 }
             }
         }
-        Self { dims, free, nbrs }
+        let (px, pxy) = (padded.nx as i64, (padded.nx * padded.ny) as i64);
+        Self {
+            dims,
+            padded,
+            free,
+            offsets: [1, -1, px, -px, pxy, -pxy],
+        }
     }
 
+    /// The dimensions of the (unpadded) grid.
     pub fn dims(&self) -> Dims {
         self.dims
     }
 
-    /// Number of cells (free or not).
+    /// Number of cells, padding included (the length of per-cell tables).
     pub fn len(&self) -> usize {
         self.free.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.free.is_empty()
+        self.dims.is_empty()
     }
 
     /// Whether `c` is a free voxel.
@@ -80,21 +83,31 @@ impl Graph {
         self.free[c as usize]
     }
 
-    /// The free 6-neighbours of `c` (moves only; `stay` is always available separately).
+    /// The free 6-neighbours of the free cell `c`, in action order (moves only; `stay` is
+    /// always available separately). `c` must be free: only a free cell's neighbours are
+    /// guaranteed to lie inside the padded box.
     #[inline]
     pub fn neighbours(&self, c: Cell) -> impl Iterator<Item = Cell> + '_ {
-        self.nbrs[c as usize].iter().copied().filter(|&n| n != NONE)
+        debug_assert!(self.is_free(c));
+        self.offsets.iter().filter_map(move |&o| {
+            let n = (c as i64 + o) as Cell;
+            self.free[n as usize].then_some(n)
+        })
     }
 
     /// The cell of an in-bounds position, `None` outside the grid.
     pub fn cell(&self, p: Pos) -> Option<Cell> {
-        self.dims.contains(p).then(|| self.dims.index(p) as Cell)
+        self.dims.contains(p).then(|| {
+            let q = Pos::new(p.x + 1, p.y + 1, p.z + 1);
+            self.padded.index(q) as Cell
+        })
     }
 
-    /// The position of a cell.
+    /// The position of a cell inside the grid.
     #[inline]
     pub fn pos(&self, c: Cell) -> Pos {
-        self.dims.pos(c as usize)
+        let q = self.padded.pos(c as usize);
+        Pos::new(q.x - 1, q.y - 1, q.z - 1)
     }
 }
 
@@ -112,18 +125,21 @@ impl GoalDistances {
     pub fn new(graph: &Graph, target: Cell) -> Self {
         let mut dist = vec![NONE; graph.len()];
         // The queue is a flat array: every cell enters at most once.
-        let mut queue: Vec<Cell> = Vec::with_capacity(graph.len());
+        let mut queue: Vec<Cell> = Vec::with_capacity(graph.len() / 2);
         dist[target as usize] = 0;
         queue.push(target);
         let mut head = 0;
+        let free = &graph.free;
         while head < queue.len() {
             let c = queue[head];
             head += 1;
             let d = dist[c as usize] + 1;
-            for &n in &graph.nbrs[c as usize] {
-                if n != NONE && dist[n as usize] == NONE {
-                    dist[n as usize] = d;
-                    queue.push(n);
+            for &o in &graph.offsets {
+                // Padding keeps `n` inside the box for every free `c`.
+                let n = (c as i64 + o) as usize;
+                if free[n] && dist[n] == NONE {
+                    dist[n] = d;
+                    queue.push(n as Cell);
                 }
             }
         }
@@ -154,7 +170,13 @@ mod tests {
         let ns: Vec<Pos> = graph.neighbours(origin).map(|c| graph.pos(c)).collect();
         assert_eq!(ns, vec![Pos::new(0, 1, 0), Pos::new(0, 0, 1)]);
         let blocked = graph.cell(Pos::new(1, 0, 0)).unwrap();
-        assert_eq!(graph.neighbours(blocked).count(), 0);
+        assert!(!graph.is_free(blocked));
+        // Round trip of positions and cells, padding excluded.
+        for i in 0..g.dims().len() {
+            let p = g.dims().pos(i);
+            assert_eq!(graph.pos(graph.cell(p).unwrap()), p);
+        }
+        assert_eq!(graph.cell(Pos::new(3, 0, 0)), None);
     }
 
     #[test]

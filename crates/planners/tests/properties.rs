@@ -87,7 +87,7 @@ fn budget() -> CbsConfig {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
 
     #[test]
     fn cbs_is_optimal_conflict_free_and_beats_pp(
