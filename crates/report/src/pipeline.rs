@@ -136,6 +136,7 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
             &format!("Evaluation return{label}"),
             "mean greedy return",
             1.0,
+            None,
         );
         o.write(out, &format!("reward{suffix}.svg"), &svg)?;
         let svg = curve_plot(
@@ -143,6 +144,7 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
             &format!("Evaluation success{label}"),
             "success rate (%)",
             100.0,
+            Some((0.0, 100.0)),
         );
         o.write(out, &format!("success{suffix}.svg"), &svg)?;
     }

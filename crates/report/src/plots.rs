@@ -155,18 +155,36 @@ fn padded_range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// Learning curves: one line per band (mean) with a shaded ±1 std area; `y_scale` multiplies
-/// values for display (100 for success rates in %).
-pub fn curve_plot(bands: &[Band], title: &str, y_label: &str, y_scale: f64) -> String {
+/// values for display (100 for success rates in %). `y_range` fixes the displayed range (e.g.
+/// 0–100% for rates, so a band never suggests a rate above 100%); values are clipped into it.
+/// Without it the range covers the bands, padded by 5%.
+pub fn curve_plot(
+    bands: &[Band],
+    title: &str,
+    y_label: &str,
+    y_scale: f64,
+    y_range: Option<(f64, f64)>,
+) -> String {
     let (w, h) = (760.0, 440.0);
     let mut svg = Svg::new(w, h);
     let x = padded_range(bands.iter().flat_map(|b| b.steps.iter().copied()));
-    let y = padded_range(bands.iter().flat_map(|b| {
-        b.mean
-            .iter()
-            .zip(&b.std)
-            .flat_map(|(m, s)| [(m - s) * y_scale, (m + s) * y_scale])
-            .collect::<Vec<_>>()
-    }));
+    let (y, clip) = match y_range {
+        Some((lo, hi)) => {
+            let pad = 0.02 * (hi - lo);
+            ((lo - pad, hi + pad), (lo, hi))
+        }
+        None => {
+            let y = padded_range(bands.iter().flat_map(|b| {
+                b.mean
+                    .iter()
+                    .zip(&b.std)
+                    .flat_map(|(m, s)| [(m - s) * y_scale, (m + s) * y_scale])
+                    .collect::<Vec<_>>()
+            }));
+            (y, (f64::NEG_INFINITY, f64::INFINITY))
+        }
+    };
+    let y_scale_clip = |v: f64| (v * y_scale).clamp(clip.0, clip.1);
     let f = Frame {
         left: 70.0,
         top: 40.0,
@@ -184,14 +202,14 @@ pub fn curve_plot(bands: &[Band], title: &str, y_label: &str, y_scale: f64) -> S
                 .steps
                 .iter()
                 .zip(b.mean.iter().zip(&b.std))
-                .map(|(&s, (m, sd))| (f.px(s), f.py((m + sd) * y_scale)))
+                .map(|(&s, (m, sd))| (f.px(s), f.py(y_scale_clip(m + sd))))
                 .collect();
             area.extend(
                 b.steps
                     .iter()
                     .zip(b.mean.iter().zip(&b.std))
                     .rev()
-                    .map(|(&s, (m, sd))| (f.px(s), f.py((m - sd) * y_scale))),
+                    .map(|(&s, (m, sd))| (f.px(s), f.py(y_scale_clip(m - sd)))),
             );
             svg.polygon(
                 &area,
@@ -202,7 +220,7 @@ pub fn curve_plot(bands: &[Band], title: &str, y_label: &str, y_scale: f64) -> S
             .steps
             .iter()
             .zip(&b.mean)
-            .map(|(&s, &m)| (f.px(s), f.py(m * y_scale)))
+            .map(|(&s, &m)| (f.px(s), f.py(y_scale_clip(m))))
             .collect();
         svg.polyline(&line, &format!("stroke:{color};stroke-width:1.6"));
         let ly = f.top + 14.0 + 20.0 * i as f64;
@@ -439,7 +457,13 @@ mod tests {
         )
         .unwrap();
         let b = Band::from_curves("VDN", &[c(&[0.0, 200.0], &[0.0, 0.2])]).unwrap();
-        let svg = curve_plot(&[a, b], "Success", "success rate (%)", 100.0);
+        let svg = curve_plot(
+            &[a, b],
+            "Success",
+            "success rate (%)",
+            100.0,
+            Some((0.0, 100.0)),
+        );
         assert_eq!(svg.matches("<polyline").count(), 2);
         assert_eq!(svg.matches("<polygon").count(), 1);
         assert!(svg.contains("PGL-QMIX (2 seeds)") && svg.contains("VDN (1 seed)"));

@@ -201,6 +201,22 @@ pub fn table2(groups: &[RunGroup], spec: &CurveSpec) -> Table {
         ),
         "Mean ± sample std over seeds; definitions in docs/REPORT.md.".into(),
     ];
+    // The AUC grows with the horizon: say so when the seeds of a row stop at different steps.
+    for g in groups {
+        let last = g.runs.iter().map(|r| r.metrics.last_step);
+        let (lo, hi) = last.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(s), b.max(s))
+        });
+        if hi > lo {
+            t.notes.push(format!(
+                "Warning: the {} runs of {} ({}) end between {lo} and {hi} env steps; their AUCs \
+                 cover different horizons (use --max-step {lo}).",
+                g.runs.len(),
+                display_name(&g.algo),
+                grid_label(g.grid)
+            ));
+        }
+    }
     t
 }
 
@@ -366,6 +382,27 @@ mod tests {
             "{md3}"
         );
         assert_eq!(runs_table(&groups).rows.len(), 3);
+    }
+
+    #[test]
+    fn runs_of_different_length_are_flagged() {
+        let root = tempfile::tempdir().unwrap();
+        let summary = r#"{"algo":"qmix","grid":20}"#;
+        let long = "env_steps,eval_return_mean,eval_success_rate\n200,0,0\n400,1,0\n600,1,0\n";
+        let a = write_run(
+            root.path(),
+            "a",
+            &[("metrics.csv", CSV), ("summary.json", summary)],
+        );
+        let b = write_run(
+            root.path(),
+            "b",
+            &[("metrics.csv", long), ("summary.json", summary)],
+        );
+        let runs = [load_run(&a).unwrap(), load_run(&b).unwrap()];
+        let spec = CurveSpec::default();
+        let md = table2(&group_runs(&runs, &spec).unwrap(), &spec).to_markdown();
+        assert!(md.contains("end between 400 and 600 env steps"), "{md}");
     }
 
     #[test]
