@@ -1,8 +1,16 @@
 //! The one matrix product every layer uses: `C = α·op(A)·op(B) + β·C` on row-major `f32`
-//! buffers, with transposes expressed as strides (no copies). It wraps `matrixmultiply::sgemm`
-//! (threading feature; the thread count comes from `MATMUL_NUM_THREADS`, default the number of
-//! physical cores). matrixmultiply splits work over output blocks only, so the result does not
-//! depend on scheduling: it is deterministic for a given thread count.
+//! buffers, with transposes expressed as strides (no copies), plus [`PackedB`] for a right-hand
+//! matrix used many times (the recurrent weights, once per timestep).
+//!
+//! Dispatch: on CPUs with AVX-512F the crate's own BLIS-style kernel (`gemm_avx512`) runs, split
+//! over row blocks of C on up to [`threads()`] threads for large products; elsewhere, and for very
+//! narrow outputs (n < 16, where a 32-wide kernel would waste work), `matrixmultiply::sgemm`
+//! (AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute every output
+//! element as one k-ordered sum independent of the thread split, so results are deterministic
+//! for a given machine and thread count. Measurements behind the choice: docs/perf/nn.md.
+
+use std::cell::RefCell;
+use std::sync::OnceLock;
 
 /// Whether an operand is used as stored or transposed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -13,15 +21,51 @@ pub enum Trans {
     Yes,
 }
 
+/// Threads used by large products: `PGL_NN_THREADS` if set, else the available parallelism.
+pub fn threads() -> usize {
+    static T: OnceLock<usize> = OnceLock::new();
+    *T.get_or_init(|| {
+        std::env::var("PGL_NN_THREADS")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+            .max(1)
+    })
+}
+
+/// True when the AVX-512 kernel is used (x86-64 with AVX-512F, unless `PGL_NN_GEMM=matrixmultiply`).
+pub fn uses_avx512() -> bool {
+    static A: OnceLock<bool> = OnceLock::new();
+    *A.get_or_init(|| {
+        let forced_off = std::env::var("PGL_NN_GEMM").is_ok_and(|v| v == "matrixmultiply");
+        #[cfg(target_arch = "x86_64")]
+        {
+            !forced_off && is_x86_feature_detected!("avx512f")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = forced_off;
+            false
+        }
+    })
+}
+
+fn strides(rows: usize, cols: usize, t: Trans) -> (usize, usize) {
+    // Element (i, j) of op(X) where op(X) is rows × cols.
+    match t {
+        Trans::No => (cols, 1),
+        Trans::Yes => (1, rows),
+    }
+}
+
 /// `C[m, n] = alpha · op(A)[m, k] · op(B)[k, n] + beta · C[m, n]`, all row-major.
 ///
 /// `A` is stored `[m, k]` when `ta == No`, `[k, m]` when `ta == Yes`; likewise `B` is `[k, n]` or
 /// `[n, k]`. With `beta == 0` the old contents of `C` are ignored (NaN-safe).
 ///
 /// This is an internal building block: callers validate lengths first; the asserts here only
-/// guard the `unsafe` call.
+/// guard the `unsafe` code.
 #[allow(clippy::too_many_arguments)]
-#[inline]
 pub fn sgemm(
     m: usize,
     k: usize,
@@ -41,22 +85,60 @@ pub fn sgemm(
         return;
     }
     if k == 0 {
-        // An empty sum: C = beta * C.
-        for v in &mut c[..m * n] {
-            *v = if beta == 0.0 { 0.0 } else { beta * *v };
-        }
+        scale(&mut c[..m * n], beta);
         return;
     }
-    let (rsa, csa) = match ta {
-        Trans::No => (k as isize, 1),
-        Trans::Yes => (1, m as isize),
-    };
-    let (rsb, csb) = match tb {
-        Trans::No => (n as isize, 1),
-        Trans::Yes => (1, k as isize),
-    };
-    // SAFETY: the asserts above guarantee that every element addressed by the strides lies in
-    // the slices; `c` is borrowed mutably, so it does not alias `a` or `b`.
+    #[cfg(target_arch = "x86_64")]
+    if n >= 16 && uses_avx512() {
+        let (rsb, csb) = strides(k, n, tb);
+        let bm = avx::Mat {
+            ptr: b.as_ptr(),
+            rs: rsb,
+            cs: csb,
+        };
+        PACK_B.with(|buf| {
+            let mut buf = buf.borrow_mut();
+            let len = avx::packed_b_len(k, n);
+            if buf.len() < len {
+                buf.resize(len, 0.0);
+            }
+            // SAFETY: B covers k × n under these strides (asserted above); buf holds len floats.
+            unsafe { avx::pack_all_b(bm, k, n, &mut buf[..len]) };
+            avx::run(m, k, n, alpha, a, ta, &buf[..len], beta, c);
+        });
+        return;
+    }
+    mm_sgemm(m, k, n, alpha, a, ta, b, tb, beta, c);
+}
+
+fn scale(c: &mut [f32], beta: f32) {
+    for v in c {
+        *v = if beta == 0.0 { 0.0 } else { beta * *v };
+    }
+}
+
+thread_local! {
+    static PACK_B: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    static PACK_A: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+#[allow(clippy::too_many_arguments)]
+fn mm_sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: &[f32],
+    ta: Trans,
+    b: &[f32],
+    tb: Trans,
+    beta: f32,
+    c: &mut [f32],
+) {
+    let (rsa, csa) = strides(m, k, ta);
+    let (rsb, csb) = strides(k, n, tb);
+    // SAFETY: callers guarantee the slices cover the strided matrices; `c` is borrowed mutably,
+    // so it does not alias `a` or `b`.
     unsafe {
         matrixmultiply::sgemm(
             m,
@@ -64,16 +146,263 @@ pub fn sgemm(
             n,
             alpha,
             a.as_ptr(),
-            rsa,
-            csa,
+            rsa as isize,
+            csa as isize,
             b.as_ptr(),
-            rsb,
-            csb,
+            rsb as isize,
+            csb as isize,
             beta,
             c.as_mut_ptr(),
             n as isize,
             1,
         );
+    }
+}
+
+/// A right-hand operand `op(B) [k, n]` packed once for many products (for example `W_hhᵀ`
+/// for every timestep of a sequence). Re-packing into the same value reuses its buffer.
+#[derive(Clone, Debug, Default)]
+pub struct PackedB {
+    k: usize,
+    n: usize,
+    avx512: bool,
+    /// AVX-512 panels, or (fallback) a row-major copy of op(B).
+    data: Vec<f32>,
+}
+
+impl PackedB {
+    /// Packs `op(B)` (`B` stored `[k, n]` for `No`, `[n, k]` for `Yes`).
+    pub fn pack(&mut self, k: usize, n: usize, b: &[f32], tb: Trans) {
+        assert!(b.len() >= k * n, "PackedB::pack: B too short");
+        self.k = k;
+        self.n = n;
+        self.avx512 = cfg!(target_arch = "x86_64") && n >= 16 && uses_avx512();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            let (rs, cs) = strides(k, n, tb);
+            let len = avx::packed_b_len(k, n);
+            self.data.resize(len, 0.0);
+            // SAFETY: B covers k × n under these strides; data holds len floats.
+            unsafe {
+                avx::pack_all_b(
+                    avx::Mat {
+                        ptr: b.as_ptr(),
+                        rs,
+                        cs,
+                    },
+                    k,
+                    n,
+                    &mut self.data,
+                )
+            };
+            return;
+        }
+        self.data.resize(k * n, 0.0);
+        let (rs, cs) = strides(k, n, tb);
+        for p in 0..k {
+            for j in 0..n {
+                self.data[p * n + j] = b[p * rs + j * cs];
+            }
+        }
+    }
+
+    /// Depth k of the packed operand.
+    pub fn k(&self) -> usize {
+        self.k
+    }
+
+    /// Columns n of the packed operand.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+}
+
+/// `C[m, n] = alpha · op(A)[m, k] · B + beta · C` with a pre-packed `B` (single-threaded: it is
+/// meant for the many small per-timestep products).
+pub fn sgemm_packed(
+    m: usize,
+    alpha: f32,
+    a: &[f32],
+    ta: Trans,
+    b: &PackedB,
+    beta: f32,
+    c: &mut [f32],
+) {
+    let (k, n) = (b.k, b.n);
+    assert!(a.len() >= m * k, "sgemm_packed: A too short");
+    assert!(c.len() >= m * n, "sgemm_packed: C too short");
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        scale(&mut c[..m * n], beta);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if b.avx512 {
+        avx::run_single(m, k, n, alpha, a, ta, &b.data, beta, c);
+        return;
+    }
+    mm_sgemm(m, k, n, alpha, a, ta, &b.data, Trans::No, beta, c);
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    //! Safe-ish drivers around the AVX-512 kernels: blocking over depth and rows, thread split.
+    pub use crate::gemm_avx512::Mat;
+    use crate::gemm_avx512::{macro_kernel, pack_a, pack_b, KC, MC, MR, NR};
+
+    use super::{threads, Trans, PACK_A};
+
+    /// Floats needed to pack a whole `k × n` B (all depth blocks).
+    pub fn packed_b_len(k: usize, n: usize) -> usize {
+        k * n.div_ceil(NR) * NR
+    }
+
+    /// Packs every depth block of B; block `pc` starts at `pc·KC·npanels·NR`.
+    ///
+    /// # Safety
+    /// `b` addresses a valid `k × n` matrix; `dst` holds [`packed_b_len`] floats.
+    pub unsafe fn pack_all_b(b: Mat, k: usize, n: usize, dst: &mut [f32]) {
+        let w = n.div_ceil(NR) * NR;
+        let mut p0 = 0;
+        while p0 < k {
+            let kc = KC.min(k - p0);
+            pack_b(b, p0, kc, n, &mut dst[p0 * w..(p0 + kc) * w]);
+            p0 += kc;
+        }
+    }
+
+    /// Output pointer shared by the row-block threads, which write disjoint rows.
+    #[derive(Clone, Copy)]
+    struct COut(*mut f32);
+    // SAFETY: threads write disjoint row ranges of C (see `run`).
+    unsafe impl Send for COut {}
+    unsafe impl Sync for COut {}
+    #[derive(Clone, Copy)]
+    struct AIn(Mat);
+    // SAFETY: A is only read.
+    unsafe impl Send for AIn {}
+    unsafe impl Sync for AIn {}
+
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rows(
+        r0: usize,
+        r1: usize,
+        k: usize,
+        n: usize,
+        alpha: f32,
+        a: Mat,
+        pb: &[f32],
+        beta: f32,
+        c: *mut f32,
+        abuf: &mut Vec<f32>,
+    ) {
+        let w = n.div_ceil(NR) * NR;
+        if abuf.len() < MC * KC {
+            abuf.resize(MC * KC, 0.0);
+        }
+        let mut p0 = 0;
+        while p0 < k {
+            let kc = KC.min(k - p0);
+            let beta_eff = if p0 == 0 { beta } else { 1.0 };
+            let bblock = &pb[p0 * w..(p0 + kc) * w];
+            let mut i0 = r0;
+            while i0 < r1 {
+                let mc = MC.min(r1 - i0);
+                if a.cs == 1 {
+                    // Row-major A: read full row blocks in place, pack only a partial tail.
+                    let full = mc / MR * MR;
+                    if full < mc {
+                        pack_a(a, i0 + full, mc - full, p0, kc, abuf);
+                    }
+                    let direct = Some((a.ptr.add(i0 * a.rs + p0), a.rs));
+                    macro_kernel(i0, mc, n, kc, abuf, direct, bblock, c, alpha, beta_eff);
+                } else {
+                    // Transposed A is packed: read in place, its depth stride of a whole row cost
+                    // a TLB miss per depth step (measured slower on the weight gradients).
+                    pack_a(a, i0, mc, p0, kc, abuf);
+                    macro_kernel(i0, mc, n, kc, abuf, None, bblock, c, alpha, beta_eff);
+                }
+                i0 += mc;
+            }
+            p0 += kc;
+        }
+    }
+
+    fn a_mat(m: usize, k: usize, a: &[f32], ta: Trans) -> Mat {
+        let (rs, cs) = super::strides(m, k, ta);
+        Mat {
+            ptr: a.as_ptr(),
+            rs,
+            cs,
+        }
+    }
+
+    /// Single-threaded product with packed B.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run_single(
+        m: usize,
+        k: usize,
+        n: usize,
+        alpha: f32,
+        a: &[f32],
+        ta: Trans,
+        pb: &[f32],
+        beta: f32,
+        c: &mut [f32],
+    ) {
+        let am = a_mat(m, k, a, ta);
+        PACK_A.with(|buf| {
+            let mut buf = buf.borrow_mut();
+            // SAFETY: AVX-512F was detected before packing; A covers m × k; C covers m × n.
+            unsafe { rows(0, m, k, n, alpha, am, pb, beta, c.as_mut_ptr(), &mut buf) };
+        });
+    }
+
+    /// Product with packed B, split over row blocks of C when large enough to pay for a thread.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        m: usize,
+        k: usize,
+        n: usize,
+        alpha: f32,
+        a: &[f32],
+        ta: Trans,
+        pb: &[f32],
+        beta: f32,
+        c: &mut [f32],
+    ) {
+        let t = threads();
+        // ~8 MFLOP per extra thread at least: a spawn costs tens of microseconds.
+        let worth = (m * n * k) as f64 >= 4.0e6 * t as f64;
+        if t == 1 || !worth || m < 2 * MR {
+            return run_single(m, k, n, alpha, a, ta, pb, beta, c);
+        }
+        let am = AIn(a_mat(m, k, a, ta));
+        let cp = COut(c.as_mut_ptr());
+        // Contiguous row ranges, multiples of MR.
+        let per = m.div_ceil(t).div_ceil(MR) * MR;
+        std::thread::scope(|s| {
+            for ti in 1..t {
+                let (r0, r1) = ((ti * per).min(m), ((ti + 1) * per).min(m));
+                if r0 >= r1 {
+                    continue;
+                }
+                s.spawn(move || {
+                    let (am, cp) = (am, cp);
+                    let mut buf = Vec::new();
+                    // SAFETY: AVX-512F detected; rows r0..r1 are written by this thread only.
+                    unsafe { rows(r0, r1, k, n, alpha, am.0, pb, beta, cp.0, &mut buf) };
+                });
+            }
+            PACK_A.with(|buf| {
+                let mut buf = buf.borrow_mut();
+                let (am, cp) = (am, cp);
+                // SAFETY: as above, rows 0..per belong to the calling thread.
+                unsafe { rows(0, per.min(m), k, n, alpha, am.0, pb, beta, cp.0, &mut buf) };
+            });
+        });
     }
 }
 
@@ -103,6 +432,54 @@ mod tests {
             }
         }
         c
+    }
+
+    /// Shapes around every blocking edge: m across MR/MC multiples, n across the 16/32 column
+    /// masks and the narrow-output fallback, k across the depth block.
+    #[test]
+    fn every_path_matches_naive_product() {
+        let shapes = [
+            (5, 7, 3),
+            (1, 1, 16),
+            (13, 9, 17),
+            (12, 256, 32),
+            (25, 257, 33),
+            (121, 300, 48),
+            (130, 64, 512),
+            (64, 520, 40),
+        ];
+        for &(m, k, n) in &shapes {
+            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            for ta in [Trans::No, Trans::Yes] {
+                for tb in [Trans::No, Trans::Yes] {
+                    let want = naive(m, k, n, &a, ta, &b, tb);
+                    let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+                    for beta in [0.0f32, 0.5] {
+                        let init: Vec<f32> = (0..m * n).map(|i| (i % 5) as f32).collect();
+                        let mut c = init.clone();
+                        sgemm(m, k, n, 1.5, &a, ta, &b, tb, beta, &mut c);
+                        let mut cp = if beta == 0.0 {
+                            vec![f32::NAN; m * n]
+                        } else {
+                            init.clone()
+                        };
+                        let mut pb = PackedB::default();
+                        pb.pack(k, n, &b, tb);
+                        sgemm_packed(m, 1.5, &a, ta, &pb, beta, &mut cp);
+                        for i in 0..m * n {
+                            let w = 1.5 * want[i] + beta * init[i];
+                            assert!(
+                                (c[i] - w).abs() < tol,
+                                "{m}x{k}x{n} {ta:?} {tb:?}: {} vs {w}",
+                                c[i]
+                            );
+                            assert!((cp[i] - w).abs() < tol, "packed {m}x{k}x{n} {ta:?} {tb:?}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

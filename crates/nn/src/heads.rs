@@ -70,7 +70,7 @@ pub fn masked_max(
             if avail.is_some_and(|av| !av[i * n_actions + a]) {
                 continue;
             }
-            if best.map_or(true, |(_, bv)| v > bv) {
+            if best.is_none_or(|(_, bv)| v > bv) {
                 best = Some((a, v));
             }
         }

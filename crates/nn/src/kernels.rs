@@ -1,9 +1,8 @@
 //! Elementwise math of the hot path: `exp`, `sigmoid` and `tanh` over slices, the functions
 //! behind the LSTM/GRU gates and the softplus mixer weights. Scalar `expf`/`tanhf` were a
 //! quarter to a third of the time of the Rust frameworks we measured (issue 5), so these are
-//! branch-free polynomial approximations written so that LLVM vectorises them; on x86-64 the
-//! slice functions are compiled twice, once generic and once with AVX2+FMA enabled, and the
-//! faster one is picked at run time (`is_x86_feature_detected!`, cached).
+//! branch-free polynomial approximations, with explicit 16-wide AVX-512 versions picked at run
+//! time (`is_x86_feature_detected!`, cached) and the scalar code as the portable fallback.
 //!
 //! Accuracy: `exp` has a relative error below 2e-7 on [-87, 88] (Cephes-style range reduction
 //! x = n·ln2 + r and a degree-6 polynomial on |r| ≤ ln2/2); `sigmoid` and `tanh` built on it have
@@ -17,10 +16,15 @@ pub fn exp_approx(x: f32) -> f32 {
     // ln 2 split in a high part exact in f32 and a low correction (Cody–Waite).
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
-    let x = x.clamp(-87.0, 88.0);
-    // Round to nearest with the 1.5·2^23 trick: vectorises, unlike `round`.
+    // min/max rather than `clamp`, and the exponent taken from the bits of the rounded value
+    // rather than an `as i32` cast (which is saturating and NaN-checked in Rust): both keep the
+    // loop free of branches, so it vectorises.
+    #[allow(clippy::manual_clamp)] // clamp's NaN/ordering checks would block vectorisation
+    let x = x.max(-87.0).min(88.0);
+    // Round to nearest with the 1.5·2^23 trick: `t`'s low mantissa bits then hold n.
     const MAGIC: f32 = 12_582_912.0;
-    let n = (x * LOG2E + MAGIC) - MAGIC;
+    let t = x * LOG2E + MAGIC;
+    let n = t - MAGIC;
     let r = x - n * LN2_HI - n * LN2_LO;
     // exp(r) on |r| <= ln2/2: Taylor-like minimax coefficients (Cephes expf).
     let p = 1.987_569_1e-4_f32;
@@ -31,7 +35,8 @@ pub fn exp_approx(x: f32) -> f32 {
     let p = p * r + 0.5;
     let er = p * r * r + r + 1.0;
     // 2^n via the exponent bits; n is in [-126, 127] after the clamp.
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let n_int = t.to_bits().wrapping_sub(MAGIC.to_bits()) as i32;
+    let scale = f32::from_bits(((n_int + 127) as u32) << 23);
     er * scale
 }
 
@@ -54,22 +59,14 @@ pub fn softplus(x: f32) -> f32 {
 }
 
 macro_rules! dispatch_slice_fn {
-    ($(#[$doc:meta])* $name:ident, $scalar:ident) => {
+    ($(#[$doc:meta])* $name:ident, $scalar:ident, $wide:ident) => {
         $(#[$doc])*
         pub fn $name(xs: &mut [f32]) {
             #[cfg(target_arch = "x86_64")]
-            {
-                if has_avx2_fma() {
-                    #[target_feature(enable = "avx2,fma")]
-                    unsafe fn wide(xs: &mut [f32]) {
-                        for x in xs.iter_mut() {
-                            *x = $scalar(*x);
-                        }
-                    }
-                    // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
-                    unsafe { wide(xs) };
-                    return;
-                }
+            if has_avx512() {
+                // SAFETY: AVX-512F is available (checked at run time).
+                unsafe { avx512::map_inplace(xs, avx512::$wide, $scalar) };
+                return;
             }
             for x in xs.iter_mut() {
                 *x = $scalar(*x);
@@ -81,40 +78,130 @@ macro_rules! dispatch_slice_fn {
 dispatch_slice_fn!(
     /// In place: `x ← e^x` for every element.
     exp_inplace,
-    exp_approx
+    exp_approx,
+    exp
 );
 dispatch_slice_fn!(
     /// In place: `x ← σ(x)` for every element.
     sigmoid_inplace,
-    sigmoid_approx
+    sigmoid_approx,
+    sigmoid
 );
 dispatch_slice_fn!(
     /// In place: `x ← tanh(x)` for every element.
     tanh_inplace,
-    tanh_approx
+    tanh_approx,
+    tanh
 );
 
-/// `out[i] = tanh(x[i])` (not in place), for the cell-state nonlinearity.
-pub fn tanh_into(x: &[f32], out: &mut [f32]) {
-    out.copy_from_slice(x);
-    tanh_inplace(out);
-}
-
+/// True when the AVX-512F versions of the kernels run (checked once, then cached).
 #[cfg(target_arch = "x86_64")]
 #[inline]
-pub(crate) fn has_avx2_fma() -> bool {
+pub(crate) fn has_avx512() -> bool {
     use std::sync::atomic::{AtomicU8, Ordering};
-    // 0 = unknown, 1 = no, 2 = yes. Detection is cheap but not free; cache it.
+    // 0 = unknown, 1 = no, 2 = yes.
     static STATE: AtomicU8 = AtomicU8::new(0);
     match STATE.load(Ordering::Relaxed) {
         1 => false,
         2 => true,
         _ => {
-            let yes = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+            let yes = is_x86_feature_detected!("avx512f");
             STATE.store(if yes { 2 } else { 1 }, Ordering::Relaxed);
             yes
         }
     }
+}
+
+/// 16-wide AVX-512 versions of the scalar functions above, with the same operations in the same
+/// order (no FMA contraction), so both paths give bit-identical results. The compiler did not
+/// vectorise the scalar loops (measured: the LSTM gate kernel ran scalar and took 45% of an
+/// update), hence explicit intrinsics.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_op_in_unsafe_fn)]
+pub(crate) mod avx512 {
+    use std::arch::x86_64::*;
+
+    /// e^x, lane-wise; see [`super::exp_approx`].
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    pub unsafe fn exp(x: __m512) -> __m512 {
+        let s = _mm512_set1_ps;
+        let x = _mm512_min_ps(_mm512_max_ps(x, s(-87.0)), s(88.0));
+        let magic = s(12_582_912.0);
+        let t = _mm512_add_ps(_mm512_mul_ps(x, s(std::f32::consts::LOG2_E)), magic);
+        let n = _mm512_sub_ps(t, magic);
+        let r = _mm512_sub_ps(
+            _mm512_sub_ps(x, _mm512_mul_ps(n, s(0.693_359_4))),
+            _mm512_mul_ps(n, s(-2.121_944_4e-4)),
+        );
+        let mut p = s(1.987_569_1e-4);
+        for c in [
+            1.398_199_9e-3,
+            8.333_452e-3,
+            4.166_579_6e-2,
+            1.666_666_5e-1,
+            0.5,
+        ] {
+            p = _mm512_add_ps(_mm512_mul_ps(p, r), s(c));
+        }
+        let er = _mm512_add_ps(
+            _mm512_add_ps(_mm512_mul_ps(_mm512_mul_ps(p, r), r), r),
+            s(1.0),
+        );
+        let n_int = _mm512_sub_epi32(
+            _mm512_castps_si512(t),
+            _mm512_set1_epi32(12_582_912.0f32.to_bits() as i32),
+        );
+        let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
+            n_int,
+            _mm512_set1_epi32(127),
+        )));
+        _mm512_mul_ps(er, scale)
+    }
+
+    /// σ(x), lane-wise.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    pub unsafe fn sigmoid(x: __m512) -> __m512 {
+        let one = _mm512_set1_ps(1.0);
+        let e = exp(_mm512_sub_ps(_mm512_setzero_ps(), x));
+        _mm512_div_ps(one, _mm512_add_ps(one, e))
+    }
+
+    /// tanh(x) = 2σ(2x) − 1, lane-wise.
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    pub unsafe fn tanh(x: __m512) -> __m512 {
+        let one = _mm512_set1_ps(1.0);
+        let e = exp(_mm512_mul_ps(_mm512_set1_ps(-2.0), x));
+        _mm512_sub_ps(
+            _mm512_div_ps(_mm512_set1_ps(2.0), _mm512_add_ps(one, e)),
+            one,
+        )
+    }
+
+    /// Applies `wide` to full 16-lane chunks and `scalar` to the tail.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn map_inplace(
+        xs: &mut [f32],
+        wide: unsafe fn(__m512) -> __m512,
+        scalar: fn(f32) -> f32,
+    ) {
+        let mut chunks = xs.chunks_exact_mut(16);
+        for c in &mut chunks {
+            let v = _mm512_loadu_ps(c.as_ptr());
+            _mm512_storeu_ps(c.as_mut_ptr(), wide(v));
+        }
+        for x in chunks.into_remainder() {
+            *x = scalar(*x);
+        }
+    }
+}
+
+/// `out[i] = tanh(x[i])` (not in place), for the cell-state nonlinearity.
+pub fn tanh_into(x: &[f32], out: &mut [f32]) {
+    out.copy_from_slice(x);
+    tanh_inplace(out);
 }
 
 #[cfg(test)]

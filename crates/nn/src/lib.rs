@@ -15,6 +15,8 @@
 pub mod activation;
 pub mod error;
 pub mod gemm;
+#[cfg(target_arch = "x86_64")]
+mod gemm_avx512;
 pub mod gradcheck;
 pub mod gru;
 pub mod heads;

@@ -386,16 +386,55 @@ pub(crate) fn apply_row_mask(mask: &[f32], width: usize, v: &mut [f32]) {
 /// `tanh_c` and `h [B, H]` receive tanh(c_t) and h_t.
 fn lstm_pointwise(hs: usize, gates: &mut [f32], c: &mut [f32], tanh_c: &mut [f32], h: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if crate::kernels::has_avx2_fma() {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn wide(hs: usize, g: &mut [f32], c: &mut [f32], tc: &mut [f32], h: &mut [f32]) {
-            lstm_pointwise_body(hs, g, c, tc, h)
-        }
-        // SAFETY: AVX2 and FMA are available (checked at run time).
-        unsafe { wide(hs, gates, c, tanh_c, h) };
+    if crate::kernels::has_avx512() && hs.is_multiple_of(16) {
+        // SAFETY: AVX-512F is available (checked at run time); lengths as documented above.
+        unsafe { lstm_pointwise_avx512(hs, gates, c, tanh_c, h) };
         return;
     }
     lstm_pointwise_body(hs, gates, c, tanh_c, h)
+}
+
+/// [`lstm_pointwise_body`] 16 lanes at a time (same operations, same order: identical results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(unsafe_op_in_unsafe_fn)]
+unsafe fn lstm_pointwise_avx512(
+    hs: usize,
+    gates: &mut [f32],
+    c: &mut [f32],
+    tc: &mut [f32],
+    h: &mut [f32],
+) {
+    use crate::kernels::avx512::{sigmoid, tanh};
+    use std::arch::x86_64::*;
+    let rows = c.len() / hs;
+    assert!(gates.len() >= rows * 4 * hs && tc.len() >= rows * hs && h.len() >= rows * hs);
+    for b in 0..rows {
+        let g = gates.as_mut_ptr().add(b * 4 * hs);
+        let (cp, tp, hp) = (
+            c.as_mut_ptr().add(b * hs),
+            tc.as_mut_ptr().add(b * hs),
+            h.as_mut_ptr().add(b * hs),
+        );
+        for j in (0..hs).step_by(16) {
+            let i = sigmoid(_mm512_loadu_ps(g.add(j)));
+            let f = sigmoid(_mm512_loadu_ps(g.add(hs + j)));
+            let gv = tanh(_mm512_loadu_ps(g.add(2 * hs + j)));
+            let o = sigmoid(_mm512_loadu_ps(g.add(3 * hs + j)));
+            let cn = _mm512_add_ps(
+                _mm512_mul_ps(f, _mm512_loadu_ps(cp.add(j))),
+                _mm512_mul_ps(i, gv),
+            );
+            let t = tanh(cn);
+            _mm512_storeu_ps(g.add(j), i);
+            _mm512_storeu_ps(g.add(hs + j), f);
+            _mm512_storeu_ps(g.add(2 * hs + j), gv);
+            _mm512_storeu_ps(g.add(3 * hs + j), o);
+            _mm512_storeu_ps(cp.add(j), cn);
+            _mm512_storeu_ps(tp.add(j), t);
+            _mm512_storeu_ps(hp.add(j), _mm512_mul_ps(o, t));
+        }
+    }
 }
 
 #[inline(always)]
@@ -409,6 +448,9 @@ fn lstm_pointwise_body(hs: usize, gates: &mut [f32], c: &mut [f32], tc: &mut [f3
         let (gi, rest) = g.split_at_mut(hs);
         let (gf, rest) = rest.split_at_mut(hs);
         let (gg, go) = rest.split_at_mut(hs);
+        // Re-slicing to exactly `hs` lets the compiler drop bounds checks and vectorise.
+        let (gi, gf, gg, go) = (&mut gi[..hs], &mut gf[..hs], &mut gg[..hs], &mut go[..hs]);
+        let (c, tc, h) = (&mut c[..hs], &mut tc[..hs], &mut h[..hs]);
         for j in 0..hs {
             let i = sigmoid_approx(gi[j]);
             let f = sigmoid_approx(gf[j]);
@@ -450,8 +492,27 @@ fn lstm_pointwise_backward(
         let (dgi, rest) = dg.split_at_mut(hs);
         let (dgf, rest) = rest.split_at_mut(hs);
         let (dgg, dgo) = rest.split_at_mut(hs);
+        let (dgi, dgf, dgg, dgo) = (
+            &mut dgi[..hs],
+            &mut dgf[..hs],
+            &mut dgg[..hs],
+            &mut dgo[..hs],
+        );
+        let (gi, gf, gg, go) = (
+            &g[..hs],
+            &g[hs..2 * hs],
+            &g[2 * hs..3 * hs],
+            &g[3 * hs..4 * hs],
+        );
+        let (cp, tc, dho, dhn, dcn) = (
+            &cp[..hs],
+            &tc[..hs],
+            &dho[..hs],
+            &mut dhn[..hs],
+            &mut dcn[..hs],
+        );
         for j in 0..hs {
-            let (i, f, gv, o) = (g[j], g[hs + j], g[2 * hs + j], g[3 * hs + j]);
+            let (i, f, gv, o) = (gi[j], gf[j], gg[j], go[j]);
             let dht = dho[j] + dhn[j];
             let t = tc[j];
             let dc = dcn[j] + dht * o * (1.0 - t * t);

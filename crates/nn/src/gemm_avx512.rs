@@ -1,0 +1,248 @@
+//! An AVX-512 single-precision GEMM for the shapes of recurrent MARL (issue 5 measured
+//! matrixmultiply's AVX2 kernels at roughly half of MKL's speed on them). Classic BLIS structure:
+//! B is packed into 32-column panels (`[kc, 32]` each), A into 12-row micro-panels (`[kc, 12]`),
+//! and a 12×32 register-blocked microkernel (24 zmm accumulators, two B loads and twelve
+//! broadcasts per k) runs with the B panel in L1 and the A block in L2. Edges are handled by zero
+//! padding in the packs and masked stores. Every output element is a sum over k in the same order
+//! whatever the blocking or thread split, so results do not depend on the thread count.
+//!
+//! Only compiled for x86-64 and only called after `is_x86_feature_detected!("avx512f")`.
+
+#![allow(unsafe_op_in_unsafe_fn)]
+
+use std::arch::x86_64::*;
+
+/// Rows of the microkernel.
+pub const MR: usize = 12;
+/// Columns of the microkernel (two zmm registers).
+pub const NR: usize = 32;
+/// Depth of one packed block.
+pub const KC: usize = 256;
+/// Rows of A packed at once (multiple of MR; 120·256·4 B = 120 KiB, in L2).
+pub const MC: usize = 120;
+
+/// A matrix operand described by strides: element (i, j) is at `ptr[i*rs + j*cs]`.
+#[derive(Clone, Copy)]
+pub struct Mat {
+    pub ptr: *const f32,
+    pub rs: usize,
+    pub cs: usize,
+}
+
+/// Packs the `kc × n` block of B starting at depth `p0` into `dst` as `ceil(n/NR)` panels of
+/// `[kc, NR]`, zero-padding the last panel.
+///
+/// # Safety
+/// `b` must address a valid `(p0+kc) × n` matrix and `dst` hold `ceil(n/NR)·NR·kc` floats.
+pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
+    let panels = n.div_ceil(NR);
+    for jp in 0..panels {
+        let j0 = jp * NR;
+        let nr = NR.min(n - j0);
+        let out = &mut dst[jp * NR * kc..(jp + 1) * NR * kc];
+        for p in 0..kc {
+            let row = &mut out[p * NR..(p + 1) * NR];
+            let src = b.ptr.add((p0 + p) * b.rs + j0 * b.cs);
+            if b.cs == 1 {
+                // A plain loop: `copy_nonoverlapping` of 32 floats becomes a memmove call.
+                for (j, r) in row.iter_mut().enumerate().take(nr) {
+                    *r = *src.add(j);
+                }
+            } else {
+                for (j, r) in row.iter_mut().enumerate().take(nr) {
+                    *r = *src.add(j * b.cs);
+                }
+            }
+            row[nr..].fill(0.0);
+        }
+    }
+}
+
+/// Packs rows `i0..i0+mc` × depth `p0..p0+kc` of A into `ceil(mc/MR)` micro-panels `[kc, MR]`.
+///
+/// # Safety
+/// `a` must address a valid matrix covering the block; `dst` must hold `ceil(mc/MR)·MR·kc` floats.
+pub unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &mut [f32]) {
+    let panels = mc.div_ceil(MR);
+    for ip in 0..panels {
+        let r0 = i0 + ip * MR;
+        let mr = MR.min(i0 + mc - r0);
+        let out = &mut dst[ip * MR * kc..(ip + 1) * MR * kc];
+        if a.rs == 1 {
+            // Transposed A: the MR rows of one depth are contiguous.
+            for p in 0..kc {
+                let src = a.ptr.add(r0 + (p0 + p) * a.cs);
+                let o = &mut out[p * MR..(p + 1) * MR];
+                for (i, v) in o.iter_mut().enumerate() {
+                    *v = if i < mr { *src.add(i) } else { 0.0 };
+                }
+            }
+        } else {
+            for i in 0..MR {
+                if i < mr {
+                    let src = a.ptr.add((r0 + i) * a.rs + p0 * a.cs);
+                    for p in 0..kc {
+                        out[p * MR + i] = *src.add(p * a.cs);
+                    }
+                } else {
+                    for p in 0..kc {
+                        out[p * MR + i] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `C[0..mr, 0..nr] = alpha · (A_panel · B_panel) + beta · C` for one 12×32 tile.
+///
+/// # Safety
+/// AVX-512F must be available; element (i, p) of the A panel is `a[p·a_step + i]` (`a_step =
+/// MR` for a packed panel); `b` holds `kc·NR` floats;
+/// `c` addresses an `mr × nr` tile with row stride `rsc` (column stride 1).
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn kernel(
+    kc: usize,
+    a: *const f32,
+    a_step: usize,
+    b: *const f32,
+    c: *mut f32,
+    rsc: usize,
+    mr: usize,
+    nr: usize,
+    alpha: f32,
+    beta: f32,
+) {
+    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
+    for p in 0..kc {
+        let b0 = _mm512_loadu_ps(b.add(p * NR));
+        let b1 = _mm512_loadu_ps(b.add(p * NR + 16));
+        let ap = a.add(p * a_step);
+        for (i, row) in acc.iter_mut().enumerate() {
+            let av = _mm512_set1_ps(*ap.add(i));
+            row[0] = _mm512_fmadd_ps(av, b0, row[0]);
+            row[1] = _mm512_fmadd_ps(av, b1, row[1]);
+        }
+    }
+    store(&acc, c, rsc, mr, nr, alpha, beta);
+}
+
+/// The microkernel reading a full 12-row block of a row-major A in place (row stride `rsa`,
+/// unit depth stride) instead of a packed panel: for row-major A, packing is a scalar transpose
+/// that cost a quarter of the time on 128-wide outputs, while 12 contiguous row streams are
+/// easy for the prefetchers.
+///
+/// # Safety
+/// As [`kernel`], with `a` addressing 12 rows of `kc` floats at stride `rsa`.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn kernel_direct(
+    kc: usize,
+    a: *const f32,
+    rsa: usize,
+    b: *const f32,
+    c: *mut f32,
+    rsc: usize,
+    nr: usize,
+    alpha: f32,
+    beta: f32,
+) {
+    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
+    let rows: [*const f32; MR] = std::array::from_fn(|i| a.add(i * rsa));
+    for p in 0..kc {
+        let b0 = _mm512_loadu_ps(b.add(p * NR));
+        let b1 = _mm512_loadu_ps(b.add(p * NR + 16));
+        for (row, ptr) in acc.iter_mut().zip(&rows) {
+            let av = _mm512_set1_ps(*ptr.add(p));
+            row[0] = _mm512_fmadd_ps(av, b0, row[0]);
+            row[1] = _mm512_fmadd_ps(av, b1, row[1]);
+        }
+    }
+    store(&acc, c, rsc, MR, nr, alpha, beta);
+}
+
+/// Epilogue: `C ← alpha·acc + beta·C` on `mr` rows and `nr` columns (masked), never reading C
+/// when `beta == 0`.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn store(
+    acc: &[[__m512; 2]; MR],
+    c: *mut f32,
+    rsc: usize,
+    mr: usize,
+    nr: usize,
+    alpha: f32,
+    beta: f32,
+) {
+    let m0: __mmask16 = if nr >= 16 {
+        0xFFFF
+    } else {
+        (1u32 << nr) as u16 - 1
+    };
+    let m1: __mmask16 = if nr >= 32 {
+        0xFFFF
+    } else if nr > 16 {
+        (1u32 << (nr - 16)) as u16 - 1
+    } else {
+        0
+    };
+    let va = _mm512_set1_ps(alpha);
+    let vb = _mm512_set1_ps(beta);
+    for (i, row) in acc.iter().enumerate().take(mr) {
+        let cp = c.add(i * rsc);
+        let mut r0 = _mm512_mul_ps(va, row[0]);
+        let mut r1 = _mm512_mul_ps(va, row[1]);
+        if beta != 0.0 {
+            r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cp), r0);
+            r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cp.add(16)), r1);
+        }
+        _mm512_mask_storeu_ps(cp, m0, r0);
+        _mm512_mask_storeu_ps(cp.add(16), m1, r1);
+    }
+}
+
+/// Runs the microkernels of rows `i0..i0+mc` of C for one packed depth block.
+///
+/// # Safety
+/// AVX-512F available; `packed_b` from [`pack_b`] for this depth block; `c` addresses the whole
+/// `m × n` output with row stride `n`. With `direct_a = None`, `packed_a` is [`pack_a`] of these
+/// rows; with `Some((ptr, rsa))` (row-major A at row `i0`, depth `p0`), `packed_a` holds the
+/// packed tail panel (the rows past the last full block of MR) if there is one.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn macro_kernel(
+    i0: usize,
+    mc: usize,
+    n: usize,
+    kc: usize,
+    packed_a: &[f32],
+    direct_a: Option<(*const f32, usize)>,
+    packed_b: &[f32],
+    c: *mut f32,
+    alpha: f32,
+    beta: f32,
+) {
+    let panels_b = n.div_ceil(NR);
+    let panels_a = mc.div_ceil(MR);
+    for jp in 0..panels_b {
+        let j0 = jp * NR;
+        let nr = NR.min(n - j0);
+        let bp = packed_b.as_ptr().add(jp * NR * kc);
+        for ip in 0..panels_a {
+            let r0 = ip * MR;
+            let mr = MR.min(mc - r0);
+            let cp = c.add((i0 + r0) * n + j0);
+            match direct_a {
+                Some((ap, rsa)) if mr == MR => {
+                    kernel_direct(kc, ap.add(r0 * rsa), rsa, bp, cp, n, nr, alpha, beta)
+                }
+                Some(_) => kernel(kc, packed_a.as_ptr(), MR, bp, cp, n, mr, nr, alpha, beta),
+                None => {
+                    let ap = packed_a.as_ptr().add(ip * MR * kc);
+                    kernel(kc, ap, MR, bp, cp, n, mr, nr, alpha, beta)
+                }
+            }
+        }
+    }
+}
