@@ -41,6 +41,7 @@ impl EpisodeRoutes {
 pub struct TrajectorySet {
     /// Algorithm key (e.g. `pgl-qmix`, `cbs`).
     pub label: String,
+    /// The file's episodes, in file order.
     pub episodes: Vec<EpisodeRoutes>,
 }
 

@@ -16,25 +16,38 @@ use crate::tables::{display_name, Cell, Column, Table};
 /// Per-episode gap.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EpisodeGap {
+    /// Instance index in the suite.
     pub index: usize,
+    /// Whether the policy's episode succeeded.
     pub policy_success: bool,
+    /// Whether the reference solved the instance.
     pub reference_success: bool,
-    /// `None` unless both succeeded (and the reference moved at all).
+    /// `Σ L_i / Σ L_i(ref)`; `None` unless both succeeded (and the reference moved at all).
     pub length_ratio: Option<f64>,
+    /// `Σ T_i / Σ T_i(ref)`; `None` unless both succeeded.
     pub soc_ratio: Option<f64>,
 }
 
 /// The gap of one trajectory set against the reference.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct GapSummary {
+    /// The policy's algorithm key.
     pub label: String,
+    /// The reference's algorithm key (normally `cbs`).
     pub reference: String,
+    /// Per-episode gaps, in the policy file's order.
     pub episodes: Vec<EpisodeGap>,
+    /// Fraction of the policy's episodes that succeeded.
     pub policy_success_rate: f64,
+    /// Fraction of the same instances the reference solved.
     pub reference_success_rate: f64,
+    /// `gap_len` over the episodes both solved.
     pub length_ratio: MeanStd,
+    /// `gap_soc` over the episodes both solved.
     pub soc_ratio: MeanStd,
+    /// Median of `gap_len` (NaN when no episode was solved by both).
     pub length_ratio_median: f64,
+    /// Maximum of `gap_len` (NaN when none).
     pub length_ratio_max: f64,
 }
 

@@ -7,6 +7,19 @@
 //!
 //! Everything is re-derivable from the exported files alone; every formula is stated in the
 //! module that computes it and in docs/REPORT.md.
+//!
+//! Modules in data-flow order:
+//! - curves: [`metrics_csv`] (read `metrics.csv` by header) → [`curve`] (AUC, steady values,
+//!   convergence and first-80% steps) → [`runs`] (run directories, seeds grouped into the rows
+//!   of Tables 2 and 3);
+//! - paths: [`traj`] (suite and trajectory files of `pgl-env`) → [`episodes`] → [`bspline`]
+//!   (smoothing) and [`clearance`] (exact obstacle distance) → [`paths`] (one episode) →
+//!   [`path_table`] (Table 4) and [`gap`] (optimality gap against CBS);
+//! - output: [`stats`] (mean ± std), [`tables`] (Markdown/CSV), [`svg`] and [`plots`]
+//!   (figures), [`io`] (atomic writes), and [`pipeline`], the two jobs end to end that the
+//!   `pglqmix report` command calls.
+
+#![warn(missing_docs)]
 
 pub mod bspline;
 pub mod clearance;
@@ -27,6 +40,9 @@ pub mod tables;
 pub mod traj;
 
 pub use curve::{curve_metrics, CurveMetrics, CurveSpec};
+pub use episodes::{EpisodeRoutes, TrajectorySet};
 pub use error::{ReportError, Result};
 pub use metrics_csv::{Curve, MetricsTable};
+pub use paths::{episode_path_metrics, EpisodePathMetrics, PathOptions};
+pub use pipeline::{curves_report, paths_report, PathsRequest, ReportOutput};
 pub use stats::MeanStd;

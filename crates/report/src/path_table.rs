@@ -22,9 +22,11 @@ use crate::tables::{display_name, paper_order, Cell, Column, Table};
 /// The measured episodes of one trajectory set.
 #[derive(Clone, Debug, Serialize)]
 pub struct MeasuredSet {
+    /// Algorithm key of the file.
     pub label: String,
     /// Episodes in the file.
     pub total: usize,
+    /// Successful episodes in the file.
     pub successes: usize,
     /// `(scenario index, success, metrics)` of the episodes used.
     pub episodes: Vec<(usize, bool, EpisodePathMetrics)>,

@@ -45,30 +45,43 @@ impl Default for PathOptions {
 pub struct RouteMetrics {
     /// `T_i`: steps until the route stops changing (arrival step of a finished UAV).
     pub arrival_step: usize,
+    /// Flight distance of the voxel route (moves).
     pub raw_length: f64,
+    /// Length of the sampled B-spline.
     pub smoothed_length: f64,
+    /// Smallest obstacle clearance over the route's voxels.
     pub raw_min_clearance: f64,
+    /// Mean obstacle clearance over the route's voxels (one per step).
     pub raw_mean_clearance: f64,
+    /// Smallest obstacle clearance over the curve samples.
     pub smoothed_min_clearance: f64,
+    /// Mean obstacle clearance over the curve samples.
     pub smoothed_mean_clearance: f64,
 }
 
 /// The Table 4 quantities of one episode, for one kind of route (raw or smoothed).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PathSummary {
+    /// `min_{i,s} clear(s)` over all UAVs' samples.
     pub min_obstacle_dist: f64,
+    /// `mean_{i,s} clear(s)`, sample-weighted.
     pub avg_obstacle_dist: f64,
-    /// `None` with fewer than two UAVs.
+    /// Time-aligned `min_t min_{i<j} ‖p_i(t) − p_j(t)‖`; `None` with fewer than two UAVs.
     pub inter_uav_min_dist: Option<f64>,
+    /// `mean_i L_i`.
     pub avg_path_len: f64,
+    /// `max_i L_i`.
     pub max_path_len: f64,
 }
 
 /// Everything measured on one episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodePathMetrics {
+    /// One entry per UAV, in UAV order.
     pub per_uav: Vec<RouteMetrics>,
+    /// The Table 4 quantities on the voxel routes.
     pub raw: PathSummary,
+    /// The Table 4 quantities on the smoothed routes.
     pub smoothed: PathSummary,
     /// `Σ_i L_i` on the raw routes (flight distance of the team).
     pub raw_total_length: f64,

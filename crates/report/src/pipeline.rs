@@ -154,11 +154,15 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
 /// Inputs of [`paths_report`].
 #[derive(Clone, Debug)]
 pub struct PathsRequest {
+    /// The suite file the trajectories were produced on.
     pub suite: PathBuf,
+    /// Trajectory files; files with the same algorithm are pooled.
     pub trajectories: Vec<PathBuf>,
     /// CBS (or any reference planner) trajectories on the same suite, for the optimality gap.
     pub reference: Option<PathBuf>,
+    /// Output directory.
     pub out: PathBuf,
+    /// Smoothing and obstacle conventions.
     pub options: PathOptions,
     /// Measure failed episodes too (default: successful ones only).
     pub include_failed: bool,

@@ -12,11 +12,15 @@ use crate::svg::{nice_ticks, tick_label, Svg, PALETTE};
 /// One algorithm's curve over seeds, on a common step grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Band {
+    /// Legend text (the algorithm's display name).
     pub label: String,
+    /// Env steps of the common grid.
     pub steps: Vec<f64>,
+    /// Mean over seeds at each step.
     pub mean: Vec<f64>,
     /// Sample std over seeds at each step (0 with one seed).
     pub std: Vec<f64>,
+    /// Number of seeds averaged.
     pub seeds: usize,
 }
 
@@ -245,7 +249,9 @@ pub fn curve_plot(
 
 /// One UAV's route for the trajectory figure.
 pub struct RouteView<'a> {
+    /// The voxel route, one position per step.
     pub raw: &'a [Pos],
+    /// Its B-spline smoothing.
     pub smoothed: &'a SmoothedPath,
     /// The UAV's target from the suite (drawn ■); when the route ends elsewhere (a failed
     /// episode) its end is drawn ×.

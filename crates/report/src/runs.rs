@@ -22,12 +22,15 @@ use crate::tables::{display_name, paper_order, Cell, Column, Table};
 /// One loaded run.
 #[derive(Clone, Debug)]
 pub struct Run {
+    /// The run directory.
     pub dir: PathBuf,
     /// Algorithm key as the learner writes it (e.g. `pgl-qmix`).
     pub algo: String,
     /// Side of the cubic grid, when known.
     pub grid: Option<usize>,
+    /// The run's master seed, when known.
     pub seed: Option<u64>,
+    /// Its parsed `metrics.csv`.
     pub metrics: MetricsTable,
 }
 
@@ -92,18 +95,26 @@ pub fn load_run(dir: &Path) -> Result<Run> {
 /// One run with its computed metrics.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunMetrics {
+    /// The run directory.
     pub dir: PathBuf,
+    /// Algorithm key.
     pub algo: String,
+    /// Grid side, when known.
     pub grid: Option<usize>,
+    /// Seed, when known.
     pub seed: Option<u64>,
+    /// Tables 2 and 3 metrics of the run.
     pub metrics: CurveMetrics,
 }
 
 /// The runs of one (grid, algorithm) pair.
 #[derive(Clone, Debug)]
 pub struct RunGroup {
+    /// Grid side shared by the runs (`None`: unknown).
     pub grid: Option<usize>,
+    /// Algorithm key shared by the runs.
     pub algo: String,
+    /// The seeds' runs.
     pub runs: Vec<RunMetrics>,
 }
 

@@ -50,9 +50,13 @@ impl Column {
 /// A titled table with notes (definitions, counts) printed under it in Markdown.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Table {
+    /// Heading of the Markdown table.
     pub title: String,
+    /// Column definitions.
     pub columns: Vec<Column>,
+    /// Rows of cells, one cell per column.
     pub rows: Vec<Vec<Cell>>,
+    /// Lines printed under the Markdown table (definitions, warnings).
     pub notes: Vec<String>,
 }
 

@@ -13,6 +13,7 @@ use crate::error::{ReportError, Result};
 /// A decoded suite: one map per instance.
 #[derive(Clone, Debug)]
 pub struct LoadedSuite {
+    /// The suite file.
     pub path: PathBuf,
     /// Grid side of the suite (its `size`).
     pub size: usize,
