@@ -55,7 +55,8 @@ struct CurvesArgs {
     /// Ignore evaluations after this many environment steps (a common horizon).
     #[arg(long)]
     max_step: Option<f64>,
-    /// Unit of Δ in the AUC, in env steps (100 reproduces the paper's magnitudes).
+    /// Unit of Δ in the AUC, in env steps (100 matches the scale of the paper's Table 2, by our
+    /// inference: docs/REPORT.md).
     #[arg(long, default_value_t = CurveSpec::default().auc_step_unit)]
     auc_step_unit: f64,
 }
