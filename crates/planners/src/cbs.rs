@@ -92,9 +92,13 @@ enum Cardinality {
 /// Counters of one CBS run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CbsCounters {
+    /// High-level nodes generated (the root included).
     pub generated: u64,
+    /// High-level nodes expanded (split or bypassed).
     pub expanded: u64,
+    /// Times a node adopted a child's path instead of branching.
     pub bypasses: u64,
+    /// Single-UAV space-time searches run.
     pub low_level_searches: u64,
 }
 
@@ -105,10 +109,12 @@ pub struct Cbs<'p> {
     search: SpaceTimeAStar,
     cons: Constraints,
     cat: ConflictTable,
+    /// What the last [`Cbs::solve`] did.
     pub counters: CbsCounters,
 }
 
 impl<'p> Cbs<'p> {
+    /// A solver for `problem` with budget and switches `cfg`.
     pub fn new(problem: &'p Problem, cfg: CbsConfig) -> Self {
         Self {
             problem,

@@ -16,12 +16,21 @@ use crate::problem::{Problem, D_MIN};
 pub enum ConflictKind {
     /// Too close at time `t`: UAV `a` is at `cell_a`, UAV `b` at `cell_b` (the same voxel for
     /// `d_min = 1`).
-    Vertex { cell_a: Cell, cell_b: Cell },
+    Vertex {
+        /// Where UAV `a` is.
+        cell_a: Cell,
+        /// Where UAV `b` is.
+        cell_b: Cell,
+    },
     /// The UAVs swap voxels between `t - 1` and `t`: `a` moves `a_from → a_to`, `b` the reverse.
     Edge {
+        /// UAV `a`'s voxel at `t - 1`.
         a_from: Cell,
+        /// UAV `a`'s voxel at `t`.
         a_to: Cell,
+        /// UAV `b`'s voxel at `t - 1`.
         b_from: Cell,
+        /// UAV `b`'s voxel at `t`.
         b_to: Cell,
     },
 }
@@ -29,10 +38,13 @@ pub enum ConflictKind {
 /// The first conflict of one pair of UAVs (`a < b`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Conflict {
+    /// The lower-numbered UAV.
     pub a: usize,
+    /// The higher-numbered UAV.
     pub b: usize,
     /// Time index of the second configuration involved.
     pub t: u32,
+    /// Vertex or edge conflict, with the voxels involved.
     pub kind: ConflictKind,
 }
 

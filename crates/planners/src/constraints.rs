@@ -28,6 +28,7 @@ pub struct Constraints {
 }
 
 impl Constraints {
+    /// An empty table.
     pub fn new() -> Self {
         Self::default()
     }
@@ -124,10 +125,12 @@ pub struct ConflictTable {
 }
 
 impl ConflictTable {
+    /// An empty table.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// Empties the table, keeping its allocations.
     pub fn clear(&mut self) {
         self.vertex.clear();
         self.edge.clear();
@@ -177,6 +180,7 @@ impl ConflictTable {
             .sum()
     }
 
+    /// No path in the table says anything about times beyond this step.
     pub fn horizon(&self) -> u32 {
         self.horizon
     }

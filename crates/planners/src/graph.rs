@@ -73,6 +73,7 @@ impl Graph {
         self.free.len()
     }
 
+    /// Whether the grid has no voxel.
     pub fn is_empty(&self) -> bool {
         self.dims.is_empty()
     }
@@ -146,6 +147,7 @@ impl GoalDistances {
         Self { target, dist }
     }
 
+    /// The cell the distances lead to.
     pub fn target(&self) -> Cell {
         self.target
     }

@@ -23,7 +23,12 @@ use crate::problem::{Problem, D_MIN};
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum JointResult {
     /// Optimal paths (per UAV, `t = 0..=arrival`) and their sum of costs.
-    Optimal { paths: Vec<Vec<Cell>>, soc: u64 },
+    Optimal {
+        /// Per UAV, its cells at `t = 0..=arrival`.
+        paths: Vec<Vec<Cell>>,
+        /// Their sum of costs.
+        soc: u64,
+    },
     /// No collision-free solution exists.
     Infeasible,
     /// More than `max_states` states were stored.

@@ -8,6 +8,8 @@
 //! planner → [`PlanOutcome`] (paths + MAPF statistics) → trajectory file → validator → report.
 //! See `docs/PLANNERS.md` for the algorithms, the cost convention and measured speed.
 
+#![warn(missing_docs)]
+
 pub mod cbs;
 pub mod conflicts;
 pub mod constraints;

@@ -37,6 +37,7 @@ pub enum PriorityOrder {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpConfig {
+    /// The first order tried.
     pub order: PriorityOrder,
     /// Random orders tried after the first one.
     pub restarts: u32,
@@ -66,6 +67,7 @@ pub struct PrioritizedPlanner {
 }
 
 impl PrioritizedPlanner {
+    /// A planner with empty buffers.
     pub fn new() -> Self {
         Self::default()
     }

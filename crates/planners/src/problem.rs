@@ -119,14 +119,17 @@ impl Problem {
         &self.grid
     }
 
+    /// The search graph.
     pub fn graph(&self) -> &Graph {
         &self.graph
     }
 
+    /// The start cell of `agent`.
     pub fn start(&self, agent: usize) -> Cell {
         self.starts[agent]
     }
 
+    /// The target cell of `agent`.
     pub fn target(&self, agent: usize) -> Cell {
         self.targets[agent]
     }
@@ -172,6 +175,7 @@ pub enum Algo {
 }
 
 impl Algo {
+    /// The lowercase name used in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Algo::Astar => "astar",
@@ -201,7 +205,9 @@ pub enum Status {
 /// MAPF-style statistics of one planner run on one instance.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanStats {
+    /// The planner.
     pub algo: Algo,
+    /// How the run ended.
     pub status: Status,
     /// Whether `soc` is proven optimal.
     pub optimal: bool,
@@ -228,7 +234,9 @@ pub struct PlanStats {
 /// A planner's answer: paths (per UAV, positions at `t = 0..=c_i`) and statistics.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlanOutcome {
+    /// Per UAV, its positions at `t = 0..=c_i`; `None` when the planner gave up.
     pub paths: Option<Vec<Vec<Pos>>>,
+    /// MAPF statistics of the run.
     pub stats: PlanStats,
 }
 

@@ -103,7 +103,9 @@ pub fn episode(index: usize, inst: &Instance, out: &PlanOutcome) -> EpisodeTraje
 /// Statistics of one planned instance (the `--stats` output of `pglqmix plan`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InstanceStats {
+    /// Index of the instance in the suite.
     pub instance: usize,
+    /// The planner's statistics on it.
     #[serde(flatten)]
     pub stats: PlanStats,
 }
@@ -157,26 +159,36 @@ pub fn plan_suite(
 /// Aggregate MAPF statistics over planned instances (printed by `pglqmix plan`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlanSummary {
+    /// The planner's name.
     pub algo: String,
+    /// Instances planned.
     pub instances: usize,
+    /// Instances with collision-free paths.
     pub solved: usize,
+    /// Instances with proven optimal paths.
     pub optimal: usize,
+    /// Instances where the node or time budget ran out.
     pub budget_exhausted: usize,
+    /// Instances given up for another reason.
     pub failed: usize,
     /// Independent A* only: instances whose shortest paths collide.
     pub colliding: usize,
     /// Sums over solved instances.
     pub soc: u64,
+    /// Sum of `soc_lb` over solved instances.
     pub soc_lb: u64,
     /// Sum of the proven lower bounds over all instances.
     pub lower_bound: u64,
+    /// Largest makespan over solved instances.
     pub max_makespan: u64,
     /// Total and worst wall-clock seconds.
     pub comp_time: f64,
+    /// See `comp_time`.
     pub max_comp_time: f64,
 }
 
 impl PlanSummary {
+    /// Aggregates the per-instance statistics of planner `algo`.
     pub fn new(algo: &str, stats: &[InstanceStats]) -> Self {
         let mut s = PlanSummary {
             algo: algo.to_string(),
@@ -226,5 +238,67 @@ impl std::fmt::Display for PlanSummary {
             "comp_time         {:.3} s total, {:.3} s worst",
             self.comp_time, self.max_comp_time
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pgl_env::{Suite, WorldConfig};
+
+    #[test]
+    fn planner_configs_round_trip_through_json() {
+        for p in [
+            Planner::Astar,
+            Planner::Pp(PpConfig::default()),
+            Planner::Cbs(CbsConfig::default()),
+        ] {
+            let s = serde_json::to_string(&p).unwrap();
+            assert_eq!(serde_json::from_str::<Planner>(&s).unwrap(), p, "{s}");
+        }
+        let partial: Planner = serde_json::from_str(r#"{"algo":"cbs","max_nodes":5}"#).unwrap();
+        assert_eq!(
+            partial,
+            Planner::Cbs(CbsConfig {
+                max_nodes: 5,
+                ..CbsConfig::default()
+            })
+        );
+    }
+
+    #[test]
+    fn episodes_encode_outcomes_and_summary_counts_them() {
+        let mut world = WorldConfig::cube(10);
+        world.scenario.n_uavs = 16;
+        let suite = Suite::with_world(10, 3, 4, world);
+        let file = SuiteFile::generate(&suite).unwrap();
+        let inst = file.to_instances().unwrap();
+        // A budget of one node leaves every instance with a conflicting root unsolved.
+        let tight = Planner::Cbs(CbsConfig {
+            max_nodes: 1,
+            ..CbsConfig::default()
+        });
+        let (traj, stats) = plan_suite(&file, &inst, None, &tight, 200).unwrap();
+        for (ep, st) in traj.episodes.iter().zip(&stats) {
+            match st.stats.status {
+                Status::Solved => {
+                    assert_eq!(ep.outcome, Outcome::Success);
+                    let c = ep.claimed.as_ref().unwrap();
+                    assert_eq!(c.steps as u64, st.stats.makespan.unwrap());
+                    assert_eq!(ep.paths.len(), 16);
+                }
+                Status::BudgetExhausted => {
+                    assert_eq!(ep.outcome, Outcome::Unsolved);
+                    assert!(ep.paths.is_empty() && ep.claimed.is_none());
+                }
+                s => panic!("unexpected {s:?}"),
+            }
+        }
+        let sum = PlanSummary::new("cbs", &stats);
+        assert_eq!(sum.instances, 4);
+        assert_eq!(sum.solved + sum.budget_exhausted, 4);
+        assert!(sum.budget_exhausted > 0, "the suite should have conflicts");
+        assert!(sum.lower_bound >= sum.soc_lb);
+        assert!(sum.to_string().contains("proven optimal"));
     }
 }

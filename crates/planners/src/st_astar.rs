@@ -26,10 +26,13 @@ use crate::hash::{key, FastMap};
 /// One single-UAV query.
 #[derive(Clone, Copy)]
 pub struct Query<'a> {
+    /// Where the UAV is at `t = 0`.
     pub start: Cell,
+    /// Its target (entered once, at the end).
     pub goal: Cell,
     /// Exact distances to `goal`.
     pub h: &'a GoalDistances,
+    /// Hard constraints (reservations, CBS constraints).
     pub constraints: &'a Constraints,
     /// Other UAVs' paths, for tie-breaking towards fewer collisions.
     pub conflicts: Option<&'a ConflictTable>,
@@ -66,6 +69,7 @@ fn priority(f: u32, conflicts: u32, t: u32) -> u64 {
 }
 
 impl SpaceTimeAStar {
+    /// A searcher with empty buffers.
     pub fn new() -> Self {
         Self::default()
     }

@@ -55,60 +55,113 @@ impl Default for ValidateConfig {
     }
 }
 
-/// One thing wrong with a trajectory file.
+/// One thing wrong with a trajectory file. `instance` is the suite index of the episode,
+/// `uav` a UAV index, `t` a time step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, thiserror::Error)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Violation {
+    /// The file was written for another suite.
     #[error("the file refers to suite {claimed}, the suite file is {actual}")]
-    SuiteMismatch { claimed: String, actual: String },
+    SuiteMismatch {
+        /// The file's suite reference.
+        claimed: String,
+        /// The suite file's.
+        actual: String,
+    },
+    /// An instance appears more than once.
     #[error("instance {instance} appears more than once")]
-    DuplicateEpisode { instance: usize },
+    DuplicateEpisode {
+        /// The instance.
+        instance: usize,
+    },
+    /// Not one path per UAV.
     #[error("instance {instance}: {got} paths for {expected} UAVs")]
     UavCount {
+        /// The instance.
         instance: usize,
+        /// UAVs in the instance.
         expected: usize,
+        /// Paths in the episode.
         got: usize,
     },
+    /// A UAV without any position.
     #[error("instance {instance}: UAV {uav} has an empty path")]
-    EmptyPath { instance: usize, uav: usize },
+    EmptyPath {
+        /// The instance.
+        instance: usize,
+        /// The UAV.
+        uav: usize,
+    },
+    /// A path that does not begin at its UAV's start.
     #[error("instance {instance}: UAV {uav} starts at {got:?}, not at its start {expected:?}")]
     WrongStart {
+        /// The instance.
         instance: usize,
+        /// The UAV.
         uav: usize,
+        /// The scenario's start.
         expected: Pos,
+        /// The path's first position.
         got: Pos,
     },
+    /// A step `t - 1 → t` that is not one of the seven actions.
     #[error("instance {instance}: UAV {uav} step {t} is not one of the seven actions")]
     IllegalMove {
+        /// The instance.
         instance: usize,
+        /// The UAV.
         uav: usize,
+        /// Time of the position after the jump.
         t: usize,
     },
+    /// A UAV moves away from its target after reaching it.
     #[error("instance {instance}: UAV {uav} leaves its target at t = {t} after reaching it")]
     LeftTarget {
+        /// The instance.
         instance: usize,
+        /// The UAV.
         uav: usize,
+        /// First time it is elsewhere again.
         t: usize,
     },
+    /// More steps than the episode limit.
     #[error("instance {instance}: {steps} steps, more than the limit {limit}")]
     StepLimit {
+        /// The instance.
         instance: usize,
+        /// The episode's steps.
         steps: usize,
+        /// The limit.
         limit: usize,
     },
+    /// The claimed outcome is not what the paths give.
     #[error("instance {instance}: claimed outcome {claimed:?}, the paths give {actual:?}")]
     OutcomeMismatch {
+        /// The instance.
         instance: usize,
+        /// What the file says.
         claimed: Outcome,
+        /// What the validator recomputes.
         actual: Outcome,
     },
+    /// Not a success although success is required.
     #[error("instance {instance}: outcome {actual:?} where success is required")]
-    NotSolved { instance: usize, actual: Outcome },
+    NotSolved {
+        /// The instance.
+        instance: usize,
+        /// The recomputed outcome.
+        actual: Outcome,
+    },
+    /// A claimed metric differs from the recomputed one by more than the tolerance.
     #[error("instance {instance}: claimed {metric} = {claimed}, recomputed {actual}")]
     MetricMismatch {
+        /// The instance.
         instance: usize,
+        /// Which metric (`steps`, `path_lengths[i]`, `min_obstacle_dist`, `min_uav_dist`).
         metric: String,
+        /// What the file says.
         claimed: f64,
+        /// What the validator recomputes.
         actual: f64,
     },
 }
@@ -116,8 +169,10 @@ pub enum Violation {
 /// Errors of the validator's file-level entry point.
 #[derive(Debug, thiserror::Error)]
 pub enum ValidateError {
+    /// A file could not be read, parsed or decoded (wrong format, version, fingerprint, …).
     #[error(transparent)]
     Env(#[from] EnvError),
+    /// The files were read but the trajectories break the rules; the full report is attached.
     #[error("{} violation(s); first: {}", .0.violations.len(), .0.violations[0])]
     Violations(Box<Report>),
 }
@@ -125,6 +180,7 @@ pub enum ValidateError {
 /// Metrics of one episode, recomputed from its paths.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
+    /// Index of the instance in the suite.
     pub instance: usize,
     /// Recomputed outcome (`unsolved` when the producer gave up without paths).
     pub outcome: Outcome,
@@ -149,23 +205,34 @@ pub struct EpisodeMetrics {
 /// Aggregates over the episodes of a file.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// Episodes checked.
     pub episodes: usize,
+    /// Episodes with recomputed outcome `success`.
     pub successes: usize,
+    /// … `collision`.
     pub collisions: usize,
+    /// … `timeout`.
     pub timeouts: usize,
+    /// … `unsolved` (no paths).
     pub unsolved: usize,
+    /// `successes / episodes`.
     pub success_rate: f64,
     /// Mean and maximum flight distance per UAV over successful episodes.
     pub mean_path_length: Option<f64>,
+    /// See `mean_path_length`.
     pub max_path_length: Option<f64>,
     /// Mean sum of costs and makespan over successful episodes.
     pub mean_soc: Option<f64>,
+    /// See `mean_soc`.
     pub mean_makespan: Option<f64>,
     /// Over successful episodes: the smallest and the mean per-episode minimum distance to
     /// an obstacle, and the same for the inter-UAV distance.
     pub min_obstacle_dist: Option<f64>,
+    /// See `min_obstacle_dist`.
     pub mean_min_obstacle_dist: Option<f64>,
+    /// See `min_obstacle_dist`.
     pub min_uav_dist: Option<f64>,
+    /// See `min_obstacle_dist`.
     pub mean_min_uav_dist: Option<f64>,
 }
 
@@ -200,13 +267,18 @@ impl std::fmt::Display for Summary {
 /// The validator's answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Report {
+    /// The producer named in the trajectory file.
     pub algo: String,
+    /// Recomputed metrics per checked episode, in file order.
     pub episodes: Vec<EpisodeMetrics>,
+    /// Aggregates over `episodes`.
     pub summary: Summary,
+    /// Everything wrong with the file (empty: valid).
     pub violations: Vec<Violation>,
 }
 
 impl Report {
+    /// Whether the file has no violation.
     pub fn is_valid(&self) -> bool {
         self.violations.is_empty()
     }
