@@ -105,11 +105,7 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
             g.runs
                 .iter()
                 .map(|r| {
-                    let run = loaded
-                        .iter()
-                        .find(|l| l.dir == r.dir)
-                        .expect("grouped from loaded");
-                    let c = run.metrics.curve(col)?;
+                    let c = loaded[r.index].metrics.curve(col)?;
                     Ok(match spec.max_step {
                         Some(m) => c.truncated(m),
                         None => c,

@@ -95,6 +95,8 @@ pub fn load_run(dir: &Path) -> Result<Run> {
 /// One run with its computed metrics.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunMetrics {
+    /// Index of the run in the slice given to [`group_runs`].
+    pub index: usize,
     /// The run directory.
     pub dir: PathBuf,
     /// Algorithm key.
@@ -125,7 +127,7 @@ pub fn group_runs(runs: &[Run], spec: &CurveSpec) -> Result<Vec<RunGroup>> {
         return Err(ReportError::Empty("no run directories given".into()));
     }
     let mut groups: BTreeMap<(Option<usize>, (usize, String)), RunGroup> = BTreeMap::new();
-    for run in runs {
+    for (index, run) in runs.iter().enumerate() {
         let metrics = curve_metrics(&run.metrics, spec).map_err(|e| match e {
             // Say which run a curve error belongs to.
             ReportError::TooShort { .. } | ReportError::NonMonotoneSteps { .. } => {
@@ -143,6 +145,7 @@ pub fn group_runs(runs: &[Run], spec: &CurveSpec) -> Result<Vec<RunGroup>> {
             })
             .runs
             .push(RunMetrics {
+                index,
                 dir: run.dir.clone(),
                 algo: run.algo.clone(),
                 grid: run.grid,
