@@ -12,7 +12,10 @@
 //! the environment's own rules (`pgl_env::check_paths`); a colliding episode is not a
 //! violation when it is reported as `collision` (a learner that crashes is a result, not a
 //! corrupt file), and [`ValidateConfig::require_success`] turns every unsuccessful episode
-//! into a violation (for planners that claim to solve everything).
+//! into a violation (for planners that claim to solve everything). A claimed `collision` that
+//! the positions do not show is accepted and counted as a collision: with
+//! `terminate_on_collision = false` the environment cancels colliding moves, leaving no trace,
+//! and such a claim can only understate a result.
 //!
 //! Metrics follow the environment exactly: positions are extended with the last one up to
 //! the episode length `T` (a finished UAV stays), the obstacle distance is the distance field
@@ -423,7 +426,7 @@ pub fn check_episode(
     for (uav, t) in invalid_moves(&paths) {
         out.push(Violation::IllegalMove { instance, uav, t });
     }
-    let m = episode_metrics(inst, instance, &paths, cfg.d_min);
+    let mut m = episode_metrics(inst, instance, &paths, cfg.d_min);
     if m.steps > cfg.max_steps {
         out.push(Violation::StepLimit {
             instance,
@@ -435,6 +438,15 @@ pub fn check_episode(
         (a, b) if a == b => true,
         // A producer may give up with partial paths, as long as they are not a solution.
         (Outcome::Unsolved, actual) => actual != Outcome::Success,
+        // With `terminate_on_collision = false` the environment cancels colliding moves, so a
+        // collision can leave no trace in the positions. Claiming one is never optimistic:
+        // accept it and count the episode as the failure it claims to be.
+        (Outcome::Collision, _) => {
+            m.outcome = Outcome::Collision;
+            m.soc = None;
+            m.makespan = None;
+            true
+        }
         _ => false,
     };
     if !consistent {
@@ -664,6 +676,9 @@ mod tests {
                 ..
             }]
         ));
+        // A claimed collision the positions do not show is accepted, and counted as one.
+        let (m, v) = check(&ep(&[A, B], Outcome::Collision), &cfg);
+        assert_eq!((m.outcome, m.soc, v), (Outcome::Collision, None, vec![]));
         // The same episode reported honestly is valid (a crash is a result).
         let (_, v) = check(&ep(&[A, b_meets], Outcome::Collision), &cfg);
         assert_eq!(v, vec![]);

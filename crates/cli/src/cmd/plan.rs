@@ -54,7 +54,7 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = CbsConfig::default().max_nodes)]
     cbs_max_nodes: u64,
     /// CBS: time budget per instance in seconds (0 = unlimited).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = CbsConfig::default().time_limit_s.unwrap_or(0.0))]
     cbs_time_limit: f64,
     /// CBS: split on the earliest conflict instead of cardinal ones first.
     #[arg(long)]
