@@ -273,10 +273,10 @@ mod tests {
         assert_eq!(m.raw.min_obstacle_dist, 2.0);
         assert_eq!(m.raw.avg_obstacle_dist, 3.0);
         assert_eq!(m.raw.inter_uav_min_dist, None);
-        // The smoothed straight route samples x uniformly in time on [0, 2]... its mean
-        // clearance lies strictly between the extremes and its min is at the end point.
+        // Smoothed: the route is flown at constant velocity, so the curve is at x = t and the
+        // 17 samples t = k/8 on [0, 2] have clearances 4 − t: min 2, mean 4 − 1 = 3.
         assert!((m.smoothed.min_obstacle_dist - 2.0).abs() < 1e-9);
-        assert!(m.smoothed.avg_obstacle_dist > 2.0 && m.smoothed.avg_obstacle_dist < 4.0);
+        assert!((m.smoothed.avg_obstacle_dist - 3.0).abs() < 1e-9);
     }
 
     #[test]
@@ -301,6 +301,34 @@ mod tests {
             .collect();
         let m2 = episode_path_metrics(&g, &[line(0, 0, 0..=2), b_late], &opts).unwrap();
         assert_eq!(m2.raw.inter_uav_min_dist, Some(5f64.sqrt()));
+    }
+
+    #[test]
+    fn smoothed_inter_uav_distance_is_time_aligned() {
+        // Head-on in neighbouring lanes at one voxel per step: they pass at t = 3, where both
+        // are at x = 3, one voxel apart; raw and smoothed agree because constant velocity is
+        // reproduced in time.
+        let g = Grid::empty(Dims::new(7, 2, 1));
+        let a = line(0, 0, 0..=6);
+        let b: Vec<Pos> = (0..=6).rev().map(|x| Pos::new(x, 1, 0)).collect();
+        let opts = PathOptions {
+            boundary_is_obstacle: false,
+            ..PathOptions::default()
+        };
+        let m = episode_path_metrics(&g, &[a.clone(), b.clone()], &opts).unwrap();
+        assert_eq!(m.raw.inter_uav_min_dist, Some(1.0));
+        assert!((m.smoothed.inter_uav_min_dist.unwrap() - 1.0).abs() < 1e-9);
+        // UAV 1 first waits 3 steps at x = 6, so x₁(t) = 9 − t after that and they pass at
+        // t = 4.5, between steps: the raw routes are √2 apart at t = 4 and t = 5, the smoothed
+        // ones (sampled every 1/8 step) come closer, down to about 1 at t = 4.5.
+        let late: Vec<Pos> = std::iter::repeat(b[0])
+            .take(3)
+            .chain(b.iter().copied())
+            .collect();
+        let m2 = episode_path_metrics(&g, &[a, late], &opts).unwrap();
+        assert_eq!(m2.raw.inter_uav_min_dist, Some(2f64.sqrt()));
+        let s = m2.smoothed.inter_uav_min_dist.unwrap();
+        assert!((1.0..2f64.sqrt()).contains(&s), "{s}");
     }
 
     #[test]
