@@ -299,9 +299,6 @@ mod avx {
         abuf: &mut Vec<f32>,
     ) {
         let w = n.div_ceil(NR) * NR;
-        if abuf.len() < MC * KC {
-            abuf.resize(MC * KC, 0.0);
-        }
         let mut p0 = 0;
         while p0 < k {
             let kc = KC.min(k - p0);
@@ -314,6 +311,7 @@ mod avx {
                     // Row-major A: read full row blocks in place, pack only a partial tail.
                     let full = mc / MR * MR;
                     if full < mc {
+                        grow(abuf, MR * kc);
                         pack_a(a, i0 + full, mc - full, p0, kc, abuf);
                     }
                     let direct = Some((a.ptr.add(i0 * a.rs + p0), a.rs));
@@ -321,12 +319,19 @@ mod avx {
                 } else {
                     // Transposed A is packed: read in place, its depth stride of a whole row cost
                     // a TLB miss per depth step (measured slower on the weight gradients).
+                    grow(abuf, mc.div_ceil(MR) * MR * kc);
                     pack_a(a, i0, mc, p0, kc, abuf);
                     macro_kernel(i0, mc, n, kc, abuf, None, bblock, c, alpha, beta_eff);
                 }
                 i0 += mc;
             }
             p0 += kc;
+        }
+    }
+
+    fn grow(v: &mut Vec<f32>, n: usize) {
+        if v.len() < n {
+            v.resize(n, 0.0);
         }
     }
 

@@ -40,20 +40,28 @@ pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
         let j0 = jp * NR;
         let nr = NR.min(n - j0);
         let out = &mut dst[jp * NR * kc..(jp + 1) * NR * kc];
-        for p in 0..kc {
-            let row = &mut out[p * NR..(p + 1) * NR];
-            let src = b.ptr.add((p0 + p) * b.rs + j0 * b.cs);
-            if b.cs == 1 {
+        if b.cs == 1 {
+            for p in 0..kc {
+                let row = &mut out[p * NR..(p + 1) * NR];
+                let src = b.ptr.add((p0 + p) * b.rs + j0);
                 // A plain loop: `copy_nonoverlapping` of 32 floats becomes a memmove call.
-                for (j, r) in row.iter_mut().enumerate().take(nr) {
-                    *r = *src.add(j);
-                }
-            } else {
-                for (j, r) in row.iter_mut().enumerate().take(nr) {
-                    *r = *src.add(j * b.cs);
+                for (j, r) in row.iter_mut().enumerate() {
+                    *r = if j < nr { *src.add(j) } else { 0.0 };
                 }
             }
-            row[nr..].fill(0.0);
+        } else {
+            // Transposed B (a weight `[n, k]` used as `Wᵀ`): read each stored row contiguously
+            // and scatter into the panel, which is small enough (kc·NR floats) to stay in L1;
+            // the other order gathered 32 cache lines per depth step.
+            if nr < NR {
+                out.fill(0.0);
+            }
+            for j in 0..nr {
+                let src = b.ptr.add(p0 * b.rs + (j0 + j) * b.cs);
+                for p in 0..kc {
+                    out[p * NR + j] = *src.add(p * b.rs);
+                }
+            }
         }
     }
 }

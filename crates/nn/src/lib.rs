@@ -25,6 +25,7 @@ pub mod kernels;
 pub mod linear;
 pub mod lstm;
 pub mod optim;
+mod par;
 pub mod params;
 pub mod reference;
 

@@ -18,9 +18,10 @@
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_len, Result};
-use crate::gemm::{sgemm, Trans};
+use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
 use crate::linear::add_column_sums;
+use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
 
 /// An LSTM cell; parameters live in a [`ParamStore`].
@@ -64,6 +65,9 @@ pub struct LstmCache {
     /// `[B, H]` ×2: gradients flowing into the previous step's state.
     dh_next: Vec<f32>,
     dc_next: Vec<f32>,
+    /// `W_hhᵀ` and `W_hh` packed for the per-step products of forward and backward.
+    w_hh_t: PackedB,
+    w_hh: PackedB,
 }
 
 impl LstmCache {
@@ -168,17 +172,35 @@ impl Lstm {
             grow(v, tbh);
         }
         self.input_projection(ps, t_len * batch, x, &mut cache.gates);
-        let w_hh = ps.value(self.weight_hh);
-        for t in 0..t_len {
-            let s = t * bh;
-            // State entering step t: the initial state, or the previous step's output.
-            {
-                let (hp, cp) = (&mut cache.h_prev[s..s + bh], &mut cache.c_prev[s..s + bh]);
+        // W_hhᵀ is packed once for all T steps.
+        cache
+            .w_hh_t
+            .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
+        let packed = &cache.w_hh_t;
+        let (gates, hp_all, cp_all) = (
+            Shared::new(&mut cache.gates),
+            Shared::new(&mut cache.h_prev),
+            Shared::new(&mut cache.c_prev),
+        );
+        let (c_all, tc_all, h_all) = (
+            Shared::new(&mut cache.c),
+            Shared::new(&mut cache.tanh_c),
+            Shared::new(&mut cache.h),
+        );
+        for_row_blocks(batch, 8, |b0, b1| {
+            let nb = b1 - b0;
+            let rh = nb * h;
+            for t in 0..t_len {
+                let s = t * bh + b0 * h;
+                // SAFETY: this closure touches only rows b0..b1 of every buffer, and the blocks
+                // of different threads are disjoint; the buffers outlive the scope.
+                let (hp, cp) = unsafe { (hp_all.slice(s, rh), cp_all.slice(s, rh)) };
+                // State entering step t: the initial state, or the previous step's output.
                 if t == 0 {
                     match init {
                         Some((h0, c0)) => {
-                            hp.copy_from_slice(h0);
-                            cp.copy_from_slice(c0);
+                            hp.copy_from_slice(&h0[b0 * h..b1 * h]);
+                            cp.copy_from_slice(&c0[b0 * h..b1 * h]);
                         }
                         None => {
                             hp.fill(0.0);
@@ -186,41 +208,32 @@ impl Lstm {
                         }
                     }
                 } else {
-                    hp.copy_from_slice(&cache.h[s - bh..s]);
-                    cp.copy_from_slice(&cache.c[s - bh..s]);
+                    // SAFETY: as above (rows b0..b1 of step t-1).
+                    unsafe {
+                        hp.copy_from_slice(h_all.slice(s - bh, rh));
+                        cp.copy_from_slice(c_all.slice(s - bh, rh));
+                    }
                 }
                 if let Some(m) = state_mask {
-                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, hp);
-                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, cp);
+                    apply_row_mask(&m[t * batch + b0..t * batch + b1], h, hp);
+                    apply_row_mask(&m[t * batch + b0..t * batch + b1], h, cp);
                 }
+                // SAFETY: as above.
+                let (gt, c, tc, ho) = unsafe {
+                    (
+                        gates.slice((t * batch + b0) * g, nb * g),
+                        c_all.slice(s, rh),
+                        tc_all.slice(s, rh),
+                        h_all.slice(s, rh),
+                    )
+                };
+                if !(t == 0 && init.is_none()) {
+                    sgemm_packed(nb, 1.0, hp, Trans::No, packed, 1.0, gt);
+                }
+                c.copy_from_slice(cp);
+                lstm_pointwise(h, gt, c, tc, ho);
             }
-            let gates = &mut cache.gates[t * batch * g..(t + 1) * batch * g];
-            let skip_recurrent = t == 0 && init.is_none();
-            if !skip_recurrent {
-                let hp = &cache.h_prev[s..s + bh];
-                sgemm(
-                    batch,
-                    h,
-                    g,
-                    1.0,
-                    hp,
-                    Trans::No,
-                    w_hh,
-                    Trans::Yes,
-                    1.0,
-                    gates,
-                );
-            }
-            let c = &mut cache.c[s..s + bh];
-            c.copy_from_slice(&cache.c_prev[s..s + bh]);
-            lstm_pointwise(
-                h,
-                gates,
-                c,
-                &mut cache.tanh_c[s..s + bh],
-                &mut cache.h[s..s + bh],
-            );
-        }
+        });
         Ok(())
     }
 
@@ -258,32 +271,44 @@ impl Lstm {
         cache.dh_next[..bh].fill(0.0);
         cache.dc_next[..bh].fill(0.0);
         let need_dinit = dinit.is_some();
-        {
-            let w_hh = ps.value(self.weight_hh);
+        // W_hh is packed once for all T steps (dL/dh_{t-1} = dgates_t · W_hh).
+        cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
+        let packed = &cache.w_hh;
+        let (gates, c_prev, tanh_c) = (&cache.gates, &cache.c_prev, &cache.tanh_c);
+        let (dgates_all, dhn_all, dcn_all) = (
+            Shared::new(&mut cache.dgates),
+            Shared::new(&mut cache.dh_next),
+            Shared::new(&mut cache.dc_next),
+        );
+        for_row_blocks(batch, 8, |b0, b1| {
+            let (nb, rh) = (b1 - b0, (b1 - b0) * h);
+            // SAFETY: rows b0..b1 only; blocks of different threads are disjoint.
+            let (dhn, dcn) = unsafe { (dhn_all.slice(b0 * h, rh), dcn_all.slice(b0 * h, rh)) };
             for t in (0..t_len).rev() {
-                let s = t * bh;
-                let dg = &mut cache.dgates[t * batch * g..(t + 1) * batch * g];
+                let s = t * bh + b0 * h;
+                let gs = (t * batch + b0) * g;
+                // SAFETY: as above.
+                let dg = unsafe { dgates_all.slice(gs, nb * g) };
                 lstm_pointwise_backward(
                     h,
-                    &cache.gates[t * batch * g..(t + 1) * batch * g],
-                    &cache.c_prev[s..s + bh],
-                    &cache.tanh_c[s..s + bh],
-                    &dh[s..s + bh],
-                    &mut cache.dh_next[..bh],
-                    &mut cache.dc_next[..bh],
+                    &gates[gs..gs + nb * g],
+                    &c_prev[s..s + rh],
+                    &tanh_c[s..s + rh],
+                    &dh[s..s + rh],
+                    dhn,
+                    dcn,
                     dg,
                 );
-                // dc_next now holds dL/dc_{t-1} (before the mask); dh_{t-1} comes from W_hh.
+                // dcn now holds dL/dc_{t-1} (before the mask); dh_{t-1} comes from W_hh.
                 if t > 0 || need_dinit {
-                    let dhn = &mut cache.dh_next[..bh];
-                    sgemm(batch, g, h, 1.0, dg, Trans::No, w_hh, Trans::No, 0.0, dhn);
+                    sgemm_packed(nb, 1.0, dg, Trans::No, packed, 0.0, dhn);
                     if let Some(m) = state_mask {
-                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, dhn);
-                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, &mut cache.dc_next[..bh]);
+                        apply_row_mask(&m[t * batch + b0..t * batch + b1], h, dhn);
+                        apply_row_mask(&m[t * batch + b0..t * batch + b1], h, dcn);
                     }
                 }
             }
-        }
+        });
         if let Some((dh0, dc0)) = dinit {
             check_len("Lstm::backward_seq dh0", bh, dh0.len())?;
             check_len("Lstm::backward_seq dc0", bh, dc0.len())?;
