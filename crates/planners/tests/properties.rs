@@ -158,3 +158,31 @@ proptest! {
         }
     }
 }
+
+/// The random worlds above are not trivially conflict-free: on fixed seeds, a good share of
+/// the rotated-target draws has an optimum strictly above the independent lower bound, and
+/// CBS matches the joint search on every one of them.
+#[test]
+fn fixed_draws_exercise_real_conflicts() {
+    let (mut compared, mut with_gap) = (0, 0);
+    for seed in 0..300u64 {
+        let Some((grid, pr)) = tiny_problem(4, 3, 0.3, true, seed) else {
+            continue;
+        };
+        let JointResult::Optimal { soc, .. } = joint_optimal(&pr, 400_000) else {
+            continue;
+        };
+        let cbs = plan_cbs(&pr, &budget());
+        assert_valid(&grid, &pr, &cbs);
+        assert_eq!(cbs.stats.soc, Some(soc), "seed {seed}");
+        compared += 1;
+        with_gap += (soc > pr.soc_lb()) as usize;
+    }
+    // 285 and 54 when written; the draws are deterministic (ChaCha8), the bounds leave room
+    // for changes in the walled-off filter only.
+    assert!(compared >= 250, "only {compared} comparable draws");
+    assert!(
+        with_gap >= 40,
+        "only {with_gap} draws where the UAVs must deviate"
+    );
+}
