@@ -178,8 +178,8 @@ fn fixed_draws_exercise_real_conflicts() {
         compared += 1;
         with_gap += (soc > pr.soc_lb()) as usize;
     }
-    // 285 and 54 when written; the draws are deterministic (ChaCha8), the bounds leave room
-    // for changes in the walled-off filter only.
+    // 285 and 54 when written (the draws are deterministic, ChaCha8); the bounds are slack
+    // so that the test states the property rather than the exact counts.
     assert!(compared >= 250, "only {compared} comparable draws");
     assert!(
         with_gap >= 40,
