@@ -21,16 +21,28 @@ pub enum Trans {
     Yes,
 }
 
-/// Threads used by large products: `PGL_NN_THREADS` if set, else the available parallelism.
+static THREADS_OVERRIDE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Threads used by large products and recurrent loops: the value given to [`set_threads`], else
+/// `PGL_NN_THREADS` if set, else the available parallelism. Results do not depend on it.
 pub fn threads() -> usize {
     static T: OnceLock<usize> = OnceLock::new();
-    *T.get_or_init(|| {
-        std::env::var("PGL_NN_THREADS")
-            .ok()
-            .and_then(|v| v.parse::<usize>().ok())
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-            .max(1)
-    })
+    match THREADS_OVERRIDE.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => *T.get_or_init(|| {
+            std::env::var("PGL_NN_THREADS")
+                .ok()
+                .and_then(|v| v.parse::<usize>().ok())
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+                .max(1)
+        }),
+        n => n,
+    }
+}
+
+/// Sets the thread count for the whole process (0 restores the default of [`threads`]).
+/// The matrixmultiply fallback keeps its own setting (`MATMUL_NUM_THREADS`).
+pub fn set_threads(n: usize) {
+    THREADS_OVERRIDE.store(n, std::sync::atomic::Ordering::Relaxed);
 }
 
 /// True when the AVX-512 kernel is used (x86-64 with AVX-512F, unless `PGL_NN_GEMM=matrixmultiply`).

@@ -548,17 +548,17 @@ pub fn dump_update(
         NamedTensor::f32("rewards", &[t, b], batch.rewards.clone()),
         NamedTensor::f32("mask", &[t, b], batch.mask.clone()),
     ];
+    // One metadata key: safetensors stores metadata from a HashMap, whose order would make the
+    // file bytes differ between runs with several keys.
     let meta = |kind: &str| {
         let mut m = std::collections::HashMap::new();
         m.insert(
             "format".to_string(),
-            format!("pgl-nn dump-update v1: {kind}"),
+            format!(
+                "pgl-nn dump-update v1: {kind}; seed {seed}; gamma 0.99, clip 10, \
+                 adam(lr 5e-4, betas (0.9, 0.999), eps 1e-8)"
+            ),
         );
-        m.insert(
-            "hyper".to_string(),
-            "gamma=0.99 clip=10 adam(lr=5e-4, betas=(0.9, 0.999), eps=1e-8)".to_string(),
-        );
-        m.insert("seed".to_string(), seed.to_string());
         Some(m)
     };
     write_safetensors(&dir.join("weights.safetensors"), &weights, meta("weights"))?;
