@@ -15,10 +15,11 @@
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_len, Result};
-use crate::gemm::{sgemm, Trans};
+use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
 use crate::linear::add_column_sums;
 use crate::lstm::apply_row_mask;
+use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
 
 /// A GRU cell; parameters live in a [`ParamStore`].
@@ -57,6 +58,9 @@ pub struct GruCache {
     dh_gates: Vec<f32>,
     /// `[B, H]`: gradient into the previous state.
     dh_next: Vec<f32>,
+    /// `W_hhᵀ` and `W_hh` packed for the per-step products of forward and backward.
+    w_hh_t: PackedB,
+    w_hh: PackedB,
 }
 
 impl GruCache {
@@ -144,7 +148,7 @@ impl Gru {
         cache: &mut GruCache,
     ) -> Result<()> {
         let (h, g) = (self.hidden, 3 * self.hidden);
-        let (bh, bg, n) = (batch * h, batch * g, t_len * batch);
+        let (bh, n) = (batch * h, t_len * batch);
         check_len("Gru::forward_seq x", n * self.input, x.len())?;
         if let Some(h0) = h0 {
             check_len("Gru::forward_seq h0", bh, h0.len())?;
@@ -168,30 +172,48 @@ impl Gru {
             x,
             &mut cache.gates,
         );
-        for t in 0..t_len {
-            let s = t * bh;
-            {
-                let hp = &mut cache.h_prev[s..s + bh];
+        // W_hhᵀ is packed once for all T steps.
+        cache
+            .w_hh_t
+            .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
+        let (packed, b_hh) = (&cache.w_hh_t, ps.value(self.bias_hh));
+        let (gates, hproj, hp_all, h_all) = (
+            Shared::new(&mut cache.gates),
+            Shared::new(&mut cache.hproj),
+            Shared::new(&mut cache.h_prev),
+            Shared::new(&mut cache.h),
+        );
+        for_row_blocks(batch, 8, |b0, b1| {
+            let (nb, rh) = (b1 - b0, (b1 - b0) * h);
+            for t in 0..t_len {
+                let s = t * bh + b0 * h;
+                let gs = (t * batch + b0) * g;
+                // SAFETY: this closure touches only rows b0..b1 of every buffer; the blocks of
+                // different threads are disjoint and the buffers outlive the scope.
+                let (hp, gt, hpj, ho) = unsafe {
+                    (
+                        hp_all.slice(s, rh),
+                        gates.slice(gs, nb * g),
+                        hproj.slice(gs, nb * g),
+                        h_all.slice(s, rh),
+                    )
+                };
                 match (t, h0) {
-                    (0, Some(h0)) => hp.copy_from_slice(h0),
+                    (0, Some(h0)) => hp.copy_from_slice(&h0[b0 * h..b1 * h]),
                     (0, None) => hp.fill(0.0),
-                    _ => hp.copy_from_slice(&cache.h[s - bh..s]),
+                    // SAFETY: rows b0..b1 of step t-1, as above.
+                    _ => hp.copy_from_slice(unsafe { h_all.slice(s - bh, rh) }),
                 }
                 if let Some(m) = state_mask {
-                    apply_row_mask(&m[t * batch..(t + 1) * batch], h, hp);
+                    apply_row_mask(&m[t * batch + b0..t * batch + b1], h, hp);
                 }
+                for row in hpj.chunks_exact_mut(g) {
+                    row.copy_from_slice(b_hh);
+                }
+                sgemm_packed(nb, 1.0, hp, Trans::No, packed, 1.0, hpj);
+                gru_pointwise(h, gt, hpj, hp, ho);
             }
-            let hp = &cache.h_prev[s..s + bh];
-            let hpj = &mut cache.hproj[t * bg..(t + 1) * bg];
-            self.projection(ps, self.weight_hh, self.bias_hh, batch, h, hp, hpj);
-            gru_pointwise(
-                h,
-                &mut cache.gates[t * bg..(t + 1) * bg],
-                &cache.hproj[t * bg..(t + 1) * bg],
-                hp,
-                &mut cache.h[s..s + bh],
-            );
-        }
+        });
         Ok(())
     }
 
@@ -211,7 +233,7 @@ impl Gru {
     ) -> Result<()> {
         let (t_len, batch, h) = (cache.t, cache.b, self.hidden);
         let g = 3 * h;
-        let (bh, bg, n) = (batch * h, batch * g, t_len * batch);
+        let (bh, n) = (batch * h, t_len * batch);
         check_len("Gru::backward_seq hidden", h, cache.hidden)?;
         check_len("Gru::backward_seq x", n * self.input, x.len())?;
         check_len("Gru::backward_seq dh", n * h, dh.len())?;
@@ -223,42 +245,43 @@ impl Gru {
         grow(&mut cache.dh_next, bh);
         cache.dh_next[..bh].fill(0.0);
         let need_dh0 = dh0.is_some();
-        {
-            let w_hh = ps.value(self.weight_hh);
+        // W_hh is packed once for all T steps (dL/dh_{t-1} gets dh_gates_t · W_hh).
+        cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
+        let packed = &cache.w_hh;
+        let (gates, hproj, h_prev) = (&cache.gates, &cache.hproj, &cache.h_prev);
+        let (dxg_all, dhg_all, dhn_all) = (
+            Shared::new(&mut cache.dx_gates),
+            Shared::new(&mut cache.dh_gates),
+            Shared::new(&mut cache.dh_next),
+        );
+        for_row_blocks(batch, 8, |b0, b1| {
+            let (nb, rh) = (b1 - b0, (b1 - b0) * h);
+            // SAFETY: rows b0..b1 only; blocks of different threads are disjoint.
+            let dhn = unsafe { dhn_all.slice(b0 * h, rh) };
             for t in (0..t_len).rev() {
-                let s = t * bh;
-                let r = t * bg..(t + 1) * bg;
+                let s = t * bh + b0 * h;
+                let gs = (t * batch + b0) * g;
+                // SAFETY: as above.
+                let (dxg, dhg) = unsafe { (dxg_all.slice(gs, nb * g), dhg_all.slice(gs, nb * g)) };
                 gru_pointwise_backward(
                     h,
-                    &cache.gates[r.clone()],
-                    &cache.hproj[r.clone()],
-                    &cache.h_prev[s..s + bh],
-                    &dh[s..s + bh],
-                    &mut cache.dh_next[..bh],
-                    &mut cache.dx_gates[r.clone()],
-                    &mut cache.dh_gates[r.clone()],
+                    &gates[gs..gs + nb * g],
+                    &hproj[gs..gs + nb * g],
+                    &h_prev[s..s + rh],
+                    &dh[s..s + rh],
+                    dhn,
+                    dxg,
+                    dhg,
                 );
-                // dh_next holds the direct path z ⊙ dh; add the path through W_hh.
+                // dhn holds the direct path z ⊙ dh; add the path through W_hh.
                 if t > 0 || need_dh0 {
-                    let dhn = &mut cache.dh_next[..bh];
-                    sgemm(
-                        batch,
-                        g,
-                        h,
-                        1.0,
-                        &cache.dh_gates[r],
-                        Trans::No,
-                        w_hh,
-                        Trans::No,
-                        1.0,
-                        dhn,
-                    );
+                    sgemm_packed(nb, 1.0, dhg, Trans::No, packed, 1.0, dhn);
                     if let Some(m) = state_mask {
-                        apply_row_mask(&m[t * batch..(t + 1) * batch], h, dhn);
+                        apply_row_mask(&m[t * batch + b0..t * batch + b1], h, dhn);
                     }
                 }
             }
-        }
+        });
         if let Some(dh0) = dh0 {
             check_len("Gru::backward_seq dh0", bh, dh0.len())?;
             dh0.copy_from_slice(&cache.dh_next[..bh]);
@@ -310,7 +333,7 @@ impl Gru {
     }
 
     /// Inference step: `h ← GRU(x, h)` in place for `x [B, in]`, `h [B, H]`; `scratch` grows once
-    /// to `[B, 6H]` and is reused.
+    /// to `[B, 7H]` and is reused.
     pub fn step(
         &self,
         ps: &ParamStore,
@@ -322,24 +345,15 @@ impl Gru {
         let (hs, g) = (self.hidden, 3 * self.hidden);
         check_len("Gru::step x", batch * self.input, x.len())?;
         check_len("Gru::step h", batch * hs, h.len())?;
-        grow(scratch, 2 * batch * g);
-        let (xg, hg) = scratch.split_at_mut(batch * g);
-        let hg = &mut hg[..batch * g];
+        grow(scratch, 2 * batch * g + batch * hs);
+        let (xg, rest) = scratch.split_at_mut(batch * g);
+        let (hg, hprev_buf) = rest.split_at_mut(batch * g);
         self.projection(ps, self.weight_ih, self.bias_ih, batch, self.input, x, xg);
         self.projection(ps, self.weight_hh, self.bias_hh, batch, hs, h, hg);
-        // The pointwise kernel reads h_prev while writing h: compute into xg's n-slot first.
-        for ((xr, hr), hrow) in xg
-            .chunks_exact_mut(g)
-            .zip(hg.chunks_exact(g))
-            .zip(h.chunks_exact_mut(hs))
-        {
-            for j in 0..hs {
-                let r = sigmoid_approx(xr[j] + hr[j]);
-                let z = sigmoid_approx(xr[hs + j] + hr[hs + j]);
-                let nv = tanh_approx(xr[2 * hs + j] + r * hr[2 * hs + j]);
-                hrow[j] = (1.0 - z) * nv + z * hrow[j];
-            }
-        }
+        // The pointwise kernel reads h_prev while writing h: keep a copy of the old state.
+        let hprev = &mut hprev_buf[..batch * hs];
+        hprev.copy_from_slice(h);
+        gru_pointwise(hs, xg, hg, hprev, h);
         Ok(())
     }
 }
@@ -347,6 +361,12 @@ impl Gru {
 /// Pointwise GRU step over `B` rows: `gates [B, 3H]` holds input projections and is overwritten
 /// with activated r, z, n; `hproj [B, 3H]` holds recurrent projections; writes `h [B, H]`.
 fn gru_pointwise(hs: usize, gates: &mut [f32], hproj: &[f32], h_prev: &[f32], h: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::kernels::has_avx512() && hs.is_multiple_of(16) {
+        // SAFETY: AVX-512F is available (checked at run time).
+        unsafe { gru_pointwise_avx512(hs, gates, hproj, h_prev, h) };
+        return;
+    }
     for (((g, hp), hprev), hout) in gates
         .chunks_exact_mut(3 * hs)
         .zip(hproj.chunks_exact(3 * hs))
@@ -361,6 +381,47 @@ fn gru_pointwise(hs: usize, gates: &mut [f32], hproj: &[f32], h_prev: &[f32], h:
             g[hs + j] = z;
             g[2 * hs + j] = nv;
             hout[j] = (1.0 - z) * nv + z * hprev[j];
+        }
+    }
+}
+
+/// [`gru_pointwise`] 16 lanes at a time (same operations in the same order).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(unsafe_op_in_unsafe_fn)]
+unsafe fn gru_pointwise_avx512(
+    hs: usize,
+    gates: &mut [f32],
+    hproj: &[f32],
+    h_prev: &[f32],
+    h: &mut [f32],
+) {
+    use crate::kernels::avx512::{sigmoid, tanh};
+    use std::arch::x86_64::*;
+    let rows = h.len() / hs;
+    assert!(gates.len() >= rows * 3 * hs && hproj.len() >= rows * 3 * hs);
+    assert!(h_prev.len() >= rows * hs);
+    let one = _mm512_set1_ps(1.0);
+    for b in 0..rows {
+        let g = gates.as_mut_ptr().add(b * 3 * hs);
+        let hp = hproj.as_ptr().add(b * 3 * hs);
+        let (hprev, ho) = (h_prev.as_ptr().add(b * hs), h.as_mut_ptr().add(b * hs));
+        for j in (0..hs).step_by(16) {
+            let ld = |p: *const f32| _mm512_loadu_ps(p);
+            let r = sigmoid(_mm512_add_ps(ld(g.add(j)), ld(hp.add(j))));
+            let z = sigmoid(_mm512_add_ps(ld(g.add(hs + j)), ld(hp.add(hs + j))));
+            let nv = tanh(_mm512_add_ps(
+                ld(g.add(2 * hs + j)),
+                _mm512_mul_ps(r, ld(hp.add(2 * hs + j))),
+            ));
+            _mm512_storeu_ps(g.add(j), r);
+            _mm512_storeu_ps(g.add(hs + j), z);
+            _mm512_storeu_ps(g.add(2 * hs + j), nv);
+            let out = _mm512_add_ps(
+                _mm512_mul_ps(_mm512_sub_ps(one, z), nv),
+                _mm512_mul_ps(z, ld(hprev.add(j))),
+            );
+            _mm512_storeu_ps(ho.add(j), out);
         }
     }
 }

@@ -83,10 +83,18 @@ fn reset_mask(t_len: usize, b: usize) -> Vec<f32> {
     m
 }
 
+/// Hidden 5 exercises the scalar kernels; hidden 16 with 17 rows the AVX-512 kernels and the
+/// split of the recurrence over row blocks (uneven blocks).
 #[test]
 fn lstm_through_time_with_masks_initial_state_and_inputs() {
+    for (b, h) in [(3, 5), (17, 16)] {
+        lstm_case(b, h);
+    }
+}
+
+fn lstm_case(b: usize, h: usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let (t_len, b, din, h) = (9, 3, 4, 5);
+    let (t_len, din) = (9, 4);
     let mut ps = ParamStore::new();
     let lstm = Lstm::new(&mut ps, "cell", din, h, &mut rng).unwrap();
     let mut x = randn(&mut rng, t_len * b * din, 1.0);
@@ -145,8 +153,14 @@ fn lstm_through_time_with_masks_initial_state_and_inputs() {
 
 #[test]
 fn gru_through_time_with_masks_initial_state_and_inputs() {
+    for (b, h) in [(3, 5), (17, 16)] {
+        gru_case(b, h);
+    }
+}
+
+fn gru_case(b: usize, h: usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let (t_len, b, din, h) = (8, 3, 4, 5);
+    let (t_len, din) = (8, 4);
     let mut ps = ParamStore::new();
     let gru = Gru::new(&mut ps, "cell", din, h, &mut rng).unwrap();
     let x = randn(&mut rng, t_len * b * din, 1.0);
@@ -195,8 +209,14 @@ fn gru_through_time_with_masks_initial_state_and_inputs() {
 
 #[test]
 fn inference_steps_equal_training_forward() {
+    for (b, h) in [(4, 7), (19, 32)] {
+        inference_case(b, h);
+    }
+}
+
+fn inference_case(b: usize, h: usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let (t_len, b, din, h) = (6, 4, 3, 7);
+    let (t_len, din) = (6, 3);
     let mut ps = ParamStore::new();
     let lstm = Lstm::new(&mut ps, "l", din, h, &mut rng).unwrap();
     let gru = Gru::new(&mut ps, "g", din, h, &mut rng).unwrap();
