@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the environment's hot paths, each checking what it times first:
 //! batched stepping with observations and priors (20³, 30³, 40³; B = 128, N = 4), instance
 //! generation (the reset cost of a fresh map: map + distance field + placement + 4 A*), the
-//! distance transform and A* on 40³, and a pooled training reset.
+//! distance transform and A* on 40³ (ours and the `pathfinding` crate's, on the same queries).
 //!
 //! Run: `CARGO_TARGET_DIR=... cargo bench -p pgl-env --bench env -- --warm-up-time 1 --measurement-time 3`
 
@@ -114,6 +114,30 @@ fn geometry(c: &mut Criterion) {
             let (a, t, _) = pairs[k % pairs.len()];
             k += 1;
             black_box(s.search(grid, None, a, t, AstarOptions::default(), &mut out))
+        })
+    });
+    // The same queries with the `pathfinding` crate (successors built from the grid, same
+    // Manhattan heuristic); check first that it finds the same lengths.
+    let pf = |a: pgl_env::Pos, t: pgl_env::Pos| {
+        pathfinding::directed::astar::astar(
+            &a,
+            |p| {
+                grid.free_neighbours(*p)
+                    .map(|q| (q, 1u32))
+                    .collect::<Vec<_>>()
+            },
+            |p| p.manhattan(t) as u32,
+            |p| *p == t,
+        )
+    };
+    for &(a, t, bfs) in &pairs {
+        assert_eq!(pf(a, t).unwrap().1, bfs);
+    }
+    g.bench_function("pathfinding_crate_long_query", |b| {
+        b.iter(|| {
+            let (a, t, _) = pairs[k % pairs.len()];
+            k += 1;
+            black_box(pf(a, t))
         })
     });
     let opts = AstarOptions {

@@ -15,9 +15,11 @@
 //!   instances of the [`TrainStream`] (disjoint from every suite). Each reset draws a random
 //!   pool slot; every `train_pool_refresh` resets, the oldest slot is replaced by a fresh
 //!   instance. This keeps the average reset cost at one instance generation (map, distance
-//!   field, N A* searches) per `train_pool_refresh` episodes, at the price that each map is
-//!   reused for about `train_pool_size` episodes on average. It is the honest fast option;
-//!   set `train_pool_refresh = 1` for maximal diversity.
+//!   field, placement, N A* searches) per `train_pool_refresh` episodes, at the price that each
+//!   instance is used for about `train_pool_refresh` episodes on average (a slot lives
+//!   `size · refresh` resets and is drawn with probability `1 / size` each time). It is the
+//!   honest fast option; `train_pool_refresh = 1` gives a fresh instance per episode on
+//!   average.
 //! - **eval** ([`BatchEnv::new_eval`]): one environment per given instance, no auto-reset.
 //!   An ended environment stays done: its flags stay true, its actions are ignored, its reward
 //!   is 0 and its buffers keep the last observation. Trajectories are recorded.

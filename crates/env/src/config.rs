@@ -34,7 +34,8 @@ pub struct EnvConfig {
     /// Training maps: size of the cached pool of instances (see `batch.rs`; default 128).
     pub train_pool_size: usize,
     /// Training maps: one pool slot is replaced by a fresh instance every this many resets
-    /// (default 4; 1 = a fresh map for almost every episode).
+    /// (default 8, so each instance serves about 8 episodes; 1 = one fresh instance per
+    /// episode on average). A fresh 40³ instance costs milliseconds (docs/perf/env.md).
     pub train_pool_refresh: usize,
 }
 
@@ -51,7 +52,7 @@ impl Default for EnvConfig {
             reward: RewardConfig::default(),
             mask_blocked_moves: false,
             train_pool_size: 128,
-            train_pool_refresh: 4,
+            train_pool_refresh: 8,
         }
     }
 }

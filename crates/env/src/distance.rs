@@ -125,6 +125,8 @@ struct Scratch {
     d: Vec<i64>,
     /// Roots of the parabolas of the lower envelope.
     v: Vec<usize>,
+    /// `g(v[i]) = f[v[i]] + v[i]²`, kept beside `v`.
+    gv: Vec<i64>,
 }
 
 /// Integer stand-in for "no obstacle on this line" in [`Scratch`].
@@ -136,6 +138,7 @@ impl Scratch {
             f: vec![0; n],
             d: vec![0; n],
             v: vec![0; n],
+            gv: vec![0; n],
         }
     }
 
@@ -173,26 +176,25 @@ impl Scratch {
     /// `g(p) = f[p] + p²` is never divided out, comparisons between intersections are made by
     /// cross-multiplication.
     fn envelope(&mut self, m: usize) {
-        let (f, d, v) = (&self.f, &mut self.d, &mut self.v);
-        let g = |p: usize| f[p] + (p * p) as i64;
+        let (f, d, v, gv) = (&self.f, &mut self.d, &mut self.v, &mut self.gv);
         let Some(q0) = (0..m).find(|&q| f[q] < FAR_I) else {
             d[..m].fill(FAR_I);
             return;
         };
-        // v[0..=k] are the envelope's parabolas, left to right; parabola v[i] is lowest
-        // between s(v[i-1], v[i]) and s(v[i], v[i+1]).
+        // v[0..=k] are the envelope's parabolas, left to right (gv[i] = g(v[i])); parabola
+        // v[i] is lowest between s(v[i-1], v[i]) and s(v[i], v[i+1]).
         let mut k = 0usize;
         v[0] = q0;
+        gv[0] = f[q0] + (q0 * q0) as i64;
         for q in q0 + 1..m {
             if f[q] >= FAR_I {
                 continue;
             }
-            let gq = g(q);
+            let gq = f[q] + (q * q) as i64;
             // Pop v[k] while s(v[k], q) <= s(v[k-1], v[k]).
             while k > 0 {
-                let (p, pp) = (v[k], v[k - 1]);
-                let lhs = (gq - g(p)) * (p - pp) as i64;
-                let rhs = (g(p) - g(pp)) * (q - p) as i64;
+                let lhs = (gq - gv[k]) * (v[k] - v[k - 1]) as i64;
+                let rhs = (gv[k] - gv[k - 1]) * (q - v[k]) as i64;
                 if lhs <= rhs {
                     k -= 1;
                 } else {
@@ -201,21 +203,16 @@ impl Scratch {
             }
             k += 1;
             v[k] = q;
+            gv[k] = gq;
         }
         let mut j = 0usize;
         for q in 0..m {
             // Advance while s(v[j], v[j+1]) < q, i.e. g(b) − g(a) < 2 q (b − a).
-            while j < k {
-                let (a, b) = (v[j], v[j + 1]);
-                if g(b) - g(a) < 2 * (q as i64) * (b - a) as i64 {
-                    j += 1;
-                } else {
-                    break;
-                }
+            while j < k && gv[j + 1] - gv[j] < 2 * (q as i64) * (v[j + 1] - v[j]) as i64 {
+                j += 1;
             }
-            let p = v[j];
-            let dq = q as i64 - p as i64;
-            d[q] = dq * dq + f[p];
+            let dq = q as i64 - v[j] as i64;
+            d[q] = dq * dq + f[v[j]];
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Property tests of the geometric core on random small worlds: the distance field against
 //! brute force, A* against BFS, generation determinism, the RLE/suite round trip and the
-//! symmetry of the collision rules.
+//! symmetry of the collision rules; A* also against the `pathfinding` crate.
 
 use pgl_env::format::{rle_decode, rle_encode};
 use pgl_env::{
@@ -63,7 +63,8 @@ fn brute(grid: &Grid, p: Pos) -> f32 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    // No regression files in the source tree: failures print their minimal input instead.
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn distance_field_is_exact((grid, _) in world()) {
@@ -87,6 +88,27 @@ proptest! {
                 prop_assert!(path.iter().all(|&p| grid.is_free(p)));
             }
             None => prop_assert!(!grid.is_free(a) || !grid.is_free(b) || bfs[d.index(b)] == u32::MAX),
+        }
+    }
+
+    #[test]
+    fn astar_agrees_with_the_pathfinding_crate((grid, seed) in world()) {
+        let d = grid.dims();
+        let a = d.pos(seed as usize % d.len());
+        let b = d.pos((seed >> 24) as usize % d.len());
+        // The crate searches from any node; ours requires free endpoints (tested above).
+        prop_assume!(grid.is_free(a) && grid.is_free(b));
+        let theirs = pathfinding::directed::astar::astar(
+            &a,
+            |p| grid.free_neighbours(*p).map(|q| (q, 1u32)).collect::<Vec<_>>(),
+            |p| p.manhattan(b) as u32,
+            |p| *p == b,
+        );
+        let ours = astar(&grid, a, b);
+        match (ours, theirs) {
+            (Some(o), Some((_, cost))) => prop_assert_eq!(o.len() as u32 - 1, cost),
+            (None, None) => {}
+            (o, t) => prop_assert!(false, "ours {:?} theirs {:?}", o, t),
         }
     }
 

@@ -1,0 +1,134 @@
+//! Wall-clock and CPU-time figures of the environment's hot paths, for docs/perf/env.md.
+//! Criterion's wall-clock numbers are unreliable on a machine shared by several busy
+//! processes; this reports both the wall time and the process CPU time (from
+//! `/proc/self/stat`, 10 ms resolution, so every measurement runs for about two seconds) per
+//! operation. CPU time is what the operation costs on a core it has to itself (up to cache
+//! contention with the neighbours).
+//!
+//! Run: `cargo run --release -p pgl-env --example env_timing`
+
+use std::time::Instant;
+
+use pgl_env::{make_instance, BatchEnv, DistanceField, EnvConfig, WorldConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Process user + system CPU time in seconds (Linux; `None` elsewhere).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0) // USER_HZ is 100 on Linux
+}
+
+/// Runs `op` repeatedly for about `secs` seconds; returns (wall, cpu) seconds per call.
+fn time(secs: f64, mut op: impl FnMut()) -> (f64, Option<f64>) {
+    op(); // warm-up
+    let (t0, c0) = (Instant::now(), cpu_seconds());
+    let mut n = 0u64;
+    while t0.elapsed().as_secs_f64() < secs {
+        op();
+        n += 1;
+    }
+    let wall = t0.elapsed().as_secs_f64() / n as f64;
+    let cpu = match (c0, cpu_seconds()) {
+        (Some(a), Some(b)) => Some((b - a) / n as f64),
+        _ => None,
+    };
+    (wall, cpu)
+}
+
+fn report(name: &str, (wall, cpu): (f64, Option<f64>), per: Option<(f64, &str)>) {
+    let cpu_s = cpu.map_or("n/a".to_string(), |c| format!("{:.1} µs", c * 1e6));
+    let mut line = format!(
+        "{name:<40} wall {:>10.1} µs   cpu {:>10}",
+        wall * 1e6,
+        cpu_s
+    );
+    if let Some((items, unit)) = per {
+        let rate = |t: f64| items / t / 1e6;
+        line += &format!("   {:.2} M{unit}/s wall", rate(wall));
+        if let Some(c) = cpu.filter(|&c| c > 0.0) {
+            line += &format!(", {:.2} M{unit}/s cpu", rate(c));
+        }
+    }
+    println!("{line}");
+}
+
+fn main() {
+    let secs = 2.0;
+    for size in [20usize, 30, 40] {
+        let world = WorldConfig::cube(size);
+        let mut seed = 0u64;
+        report(
+            &format!("make_instance {size}^3"),
+            time(secs, || {
+                seed += 1;
+                std::hint::black_box(make_instance(&world, seed).unwrap());
+            }),
+            None,
+        );
+    }
+    let inst = make_instance(&WorldConfig::cube(40), 1).unwrap();
+    report(
+        "distance_field 40^3",
+        time(secs, || {
+            std::hint::black_box(DistanceField::new(&inst.grid));
+        }),
+        None,
+    );
+    const B: usize = 128;
+    for size in [20usize, 30, 40] {
+        // Pure stepping: hovering UAVs, no time limit, so no resets.
+        let cfg = EnvConfig {
+            max_steps: usize::MAX,
+            train_pool_size: 32,
+            ..EnvConfig::cube(size)
+        };
+        let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+        let n = env.n_agents();
+        let stay = vec![6u8; B * n];
+        report(
+            &format!("batch step hover {size}^3 (B=128,N=4)"),
+            time(secs, || {
+                env.step(&stay).unwrap();
+            }),
+            Some(((B * n) as f64, "agent-steps")),
+        );
+        // A moving policy with resets: follow the reference path with probability 0.9,
+        // otherwise a random action (episodes end by success or collision, pool resets).
+        let cfg = EnvConfig {
+            train_pool_size: 32,
+            ..EnvConfig::cube(size)
+        };
+        let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut actions = vec![6u8; B * n];
+        let mut episodes = 0usize;
+        let t = time(secs, || {
+            for (k, e) in env.envs().iter().enumerate() {
+                for (i, &p) in e.positions().iter().enumerate() {
+                    let path = &e.instance().ref_paths[i];
+                    let j = path.iter().position(|&q| q == p);
+                    let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
+                    let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
+                    actions[k * n + i] = if rng.gen_bool(0.9) {
+                        a
+                    } else {
+                        rng.gen_range(0..7)
+                    };
+                }
+            }
+            env.step(&actions).unwrap();
+            episodes += env.drain_episodes().len();
+        });
+        report(
+            &format!("batch step guided {size}^3 (B=128,N=4)"),
+            t,
+            Some(((B * n) as f64, "agent-steps")),
+        );
+        println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
+    }
+}
