@@ -3,9 +3,10 @@
 //! matrix used many times (the recurrent weights, once per timestep).
 //!
 //! Dispatch: on CPUs with AVX-512F the crate's own BLIS-style kernel (`gemm_avx512`) runs, split
-//! over row blocks of C on up to [`threads()`] threads for large products; elsewhere, and for very
-//! narrow outputs (n < 16, where a 32-wide kernel would waste work), `matrixmultiply::sgemm`
-//! (AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute every output
+//! over row blocks of C on up to [`threads()`] threads for large products, and narrow outputs
+//! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; elsewhere
+//! `matrixmultiply::sgemm` (its AVX-512 or AVX2/FMA kernels, its own threading from
+//! `MATMUL_NUM_THREADS`). Both compute every output
 //! element as one k-ordered sum independent of the thread split, so results are deterministic
 //! for a given machine and thread count. Measurements behind the choice: docs/perf/nn.md.
 
@@ -98,6 +99,23 @@ pub fn sgemm(
     }
     if k == 0 {
         scale(&mut c[..m * n], beta);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if n < 16 && ta == Trans::No && tb == Trans::Yes && uses_avx512() {
+        // SAFETY: AVX-512F detected; lengths asserted above (A is m×k, W is n×k, C is m×n).
+        unsafe {
+            crate::gemm_avx512::narrow_abt(
+                m,
+                k,
+                n,
+                alpha,
+                a.as_ptr(),
+                b.as_ptr(),
+                beta,
+                c.as_mut_ptr(),
+            )
+        };
         return;
     }
     #[cfg(target_arch = "x86_64")]

@@ -254,3 +254,46 @@ pub unsafe fn macro_kernel(
         }
     }
 }
+
+/// Narrow outputs (`n < 16`, e.g. a Q head with 7 actions, the mixer's per-agent weights):
+/// `C[m, n] = alpha · A[m, k] · Wᵀ + beta · C` with row-major `A` and `W [n, k]`, as one
+/// vectorised dot product per output element (W stays in L1); a 32-wide tile would waste most
+/// of its lanes, and the matrixmultiply fallback spins its thread pool on such small products.
+///
+/// # Safety
+/// AVX-512F available; `a` holds `m·k`, `w` holds `n·k` and `c` holds `m·n` floats.
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn narrow_abt(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    w: *const f32,
+    beta: f32,
+    c: *mut f32,
+) {
+    let full = k / 16 * 16;
+    let tail: __mmask16 = ((1u32 << (k - full)) - 1) as u16;
+    for i in 0..m {
+        let ar = a.add(i * k);
+        for j in 0..n {
+            let wr = w.add(j * k);
+            let mut acc = _mm512_setzero_ps();
+            let mut p = 0;
+            while p < full {
+                acc = _mm512_fmadd_ps(_mm512_loadu_ps(ar.add(p)), _mm512_loadu_ps(wr.add(p)), acc);
+                p += 16;
+            }
+            if tail != 0 {
+                let x = _mm512_maskz_loadu_ps(tail, ar.add(full));
+                let y = _mm512_maskz_loadu_ps(tail, wr.add(full));
+                acc = _mm512_fmadd_ps(x, y, acc);
+            }
+            let dot = alpha * _mm512_reduce_add_ps(acc);
+            let cp = c.add(i * n + j);
+            *cp = if beta == 0.0 { dot } else { dot + beta * *cp };
+        }
+    }
+}
