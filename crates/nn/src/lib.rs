@@ -7,7 +7,7 @@
 //!
 //! Pieces: [`ParamStore`] (named parameters + gradients, target updates, clipping),
 //! [`Linear`], [`Activation`], [`Lstm`] and [`Gru`] unrolled over time, [`heads`] (gather, masked
-//! max, TD losses), [`Adam`] and [`LrSchedule`],
+//! max, TD losses), [`policy`] (masked categorical policy, PPO losses), [`Adam`] and [`LrSchedule`],
 //! [`io`] (safetensors), [`gradcheck`], and [`reference`] (the recurrent QMIX update of
 //! `torch_reference.py`, used by the parity test, the benchmarks and `pglqmix debug dump-update`).
 //! Conventions: row-major `f32`, time-major sequences, PyTorch weight layouts; see docs/NN.md.
@@ -27,6 +27,7 @@ pub mod lstm;
 pub mod optim;
 mod par;
 pub mod params;
+pub mod policy;
 pub mod reference;
 
 pub use activation::Activation;

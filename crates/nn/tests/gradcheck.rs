@@ -310,3 +310,78 @@ fn full_reference_loss() {
     });
     assert_passed("reference loss", &report);
 }
+
+/// PPO pieces: log-softmax (with unavailable actions), entropy bonus, clipped surrogate and
+/// clipped value loss, composed as a MAPPO-style loss of the logits and values.
+#[test]
+fn policy_losses() {
+    use pgl_nn::policy::{
+        categorical_entropy, clipped_value_loss, masked_log_softmax, masked_log_softmax_backward,
+        ppo_clip_loss,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let (n, a) = (12, 5);
+    let mut logits = randn(&mut rng, n * a, 1.5);
+    let avail: Vec<bool> = (0..n * a).map(|i| i % 7 != 3).collect();
+    let actions: Vec<usize> = (0..n)
+        .map(|i| {
+            (0..a)
+                .find(|&k| avail[i * a + (k + i) % a])
+                .map(|k| (k + i) % a)
+                .unwrap()
+        })
+        .collect();
+    let old = randn(&mut rng, n, 0.1)
+        .iter()
+        .map(|v| v - 1.6)
+        .collect::<Vec<_>>();
+    let adv = randn(&mut rng, n, 1.0);
+    let mask: Vec<f32> = (0..n).map(|i| if i == 5 { 0.0 } else { 1.0 }).collect();
+    let policy_loss = |z: &[f32]| {
+        let mut lp = vec![0.0; n * a];
+        masked_log_softmax(z, a, Some(&avail), &mut lp).unwrap();
+        let mut chosen = vec![0.0; n];
+        gather(&lp, a, &actions, &mut chosen).unwrap();
+        let mut d = vec![0.0; n];
+        let (l, _) = ppo_clip_loss(&chosen, &old, &adv, &mask, 0.2, &mut d).unwrap();
+        let mut h = vec![0.0; n];
+        categorical_entropy(&lp, a, &mut h, None).unwrap();
+        l as f64 - 0.01 * h.iter().map(|&v| v as f64).sum::<f64>()
+    };
+    // Analytic: surrogate through gather and log-softmax, entropy bonus directly on the logits.
+    let mut lp = vec![0.0; n * a];
+    masked_log_softmax(&logits, a, Some(&avail), &mut lp).unwrap();
+    let mut chosen = vec![0.0; n];
+    gather(&lp, a, &actions, &mut chosen).unwrap();
+    let mut dchosen = vec![0.0; n];
+    ppo_clip_loss(&chosen, &old, &adv, &mask, 0.2, &mut dchosen).unwrap();
+    let mut dlp = vec![0.0; n * a];
+    gather_backward(&dchosen, a, &actions, &mut dlp).unwrap();
+    let mut dz = vec![0.0; n * a];
+    masked_log_softmax_backward(&lp, a, &dlp, &mut dz).unwrap();
+    let mut h = vec![0.0; n];
+    categorical_entropy(&lp, a, &mut h, Some((&vec![-0.01; n], &mut dz))).unwrap();
+    let cfg = GradCheckConfig {
+        eps: 2e-3,
+        ..GradCheckConfig::default()
+    };
+    assert_passed(
+        "PPO policy loss",
+        &check_input("logits", &mut logits, &dz, cfg, policy_loss),
+    );
+
+    let v_old = randn(&mut rng, n, 1.0);
+    let ret = randn(&mut rng, n, 1.0);
+    let mut v: Vec<f32> = v_old
+        .iter()
+        .zip(randn(&mut rng, n, 0.5))
+        .map(|(a, b)| a + b)
+        .collect();
+    let mut dv = vec![0.0; n];
+    clipped_value_loss(&v, &v_old, &ret, &mask, 0.2, &mut dv).unwrap();
+    let r = check_input("value", &mut v, &dv, cfg, |v| {
+        let mut d = vec![0.0; n];
+        clipped_value_loss(v, &v_old, &ret, &mask, 0.2, &mut d).unwrap() as f64
+    });
+    assert_passed("clipped value loss", &r);
+}
