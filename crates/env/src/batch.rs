@@ -13,13 +13,15 @@
 //!   `final_obs`/`final_state` hold the last observation of the ended one (valid only where
 //!   `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
 //!   instances of the [`TrainStream`] (disjoint from every suite). Each reset draws a random
-//!   pool slot; every `train_pool_refresh` resets, the oldest slot is replaced by a fresh
-//!   instance. This keeps the average reset cost at one instance generation (map, distance
-//!   field, placement, N A* searches) per `train_pool_refresh` episodes, at the price that each
-//!   instance is used for about `train_pool_refresh` episodes on average (a slot lives
-//!   `size · refresh` resets and is drawn with probability `1 / size` each time). It is the
-//!   honest fast option; `train_pool_refresh = 1` gives a fresh instance per episode on
-//!   average.
+//!   pool slot; every `train_pool_refresh_steps` environment steps (summed over the batch), the
+//!   oldest slot is replaced by a fresh instance. The cost of fresh instances (map, distance
+//!   field, placement, N A* searches) is thus bounded per step, whatever the episode length
+//!   (a random policy collides within a few steps and would otherwise pay for a new map every
+//!   few steps), and a reset itself is only a pointer copy. The price: a slot lives
+//!   `train_pool_size · train_pool_refresh_steps` env steps, and as every slot is equally
+//!   likely to be drawn, each instance serves about `train_pool_refresh_steps` env steps,
+//!   i.e. `train_pool_refresh_steps / mean episode length` episodes. It is the honest fast
+//!   option; smaller values give more diversity.
 //! - **eval** ([`BatchEnv::new_eval`]): one environment per given instance, no auto-reset.
 //!   An ended environment stays done: its flags stay true, its actions are ignored, its reward
 //!   is 0 and its buffers keep the last observation. Trajectories are recorded.
@@ -44,8 +46,9 @@ struct TrainPool {
     stream: TrainStream,
     slots: Vec<Arc<Instance>>,
     rng: ChaCha8Rng,
-    resets: u64,
-    refresh: u64,
+    /// Environment steps since the last slot replacement.
+    steps: u64,
+    refresh_steps: u64,
     next_slot: usize,
 }
 
@@ -60,19 +63,26 @@ impl TrainPool {
             slots,
             // A different stream than the instances' (those use the instance seeds).
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_F00D_7001),
-            resets: 0,
-            refresh: cfg.train_pool_refresh as u64,
+            steps: 0,
+            refresh_steps: cfg.train_pool_refresh_steps as u64,
             next_slot: 0,
         })
     }
 
-    fn draw(&mut self) -> Result<Arc<Instance>, EnvError> {
-        self.resets += 1;
-        if self.resets % self.refresh == 0 {
+    /// Counts `n` environment steps; replaces the oldest slot(s) when due.
+    fn tick(&mut self, n: u64) -> Result<(), EnvError> {
+        self.steps += n;
+        while self.steps >= self.refresh_steps {
+            self.steps -= self.refresh_steps;
             self.slots[self.next_slot] = Arc::new(self.stream.next_instance()?);
             self.next_slot = (self.next_slot + 1) % self.slots.len();
         }
-        Ok(self.slots[self.rng.gen_range(0..self.slots.len())].clone())
+        Ok(())
+    }
+
+    /// The instance for a new episode: a uniformly drawn slot.
+    fn draw(&mut self) -> Arc<Instance> {
+        self.slots[self.rng.gen_range(0..self.slots.len())].clone()
     }
 }
 
@@ -103,7 +113,7 @@ impl BatchEnv {
         }
         let mut pool = TrainPool::new(cfg, seed)?;
         let envs = (0..n_envs)
-            .map(|_| Env::new(cfg, pool.draw()?, false))
+            .map(|_| Env::new(cfg, pool.draw(), false))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self::assemble(envs, Some(pool)))
     }
@@ -199,10 +209,7 @@ impl BatchEnv {
     /// same ones. Clears flags, rewards and finished-episode statistics.
     pub fn reset(&mut self) -> Result<(), EnvError> {
         for k in 0..self.envs.len() {
-            let inst = match &mut self.pool {
-                Some(p) => Some(p.draw()?),
-                None => None,
-            };
+            let inst = self.pool.as_mut().map(TrainPool::draw);
             self.envs[k].reset(inst)?;
             self.write_env(k);
         }
@@ -251,11 +258,14 @@ impl BatchEnv {
                 e.write_obs(&mut self.final_obs[k * n * od..(k + 1) * n * od]);
                 e.write_state(&mut self.final_state[k * sd..(k + 1) * sd]);
                 if let Some(pool) = &mut self.pool {
-                    let inst = pool.draw()?;
+                    let inst = pool.draw();
                     self.envs[k].reset(Some(inst))?;
                 }
             }
             self.write_env(k);
+        }
+        if let Some(pool) = &mut self.pool {
+            pool.tick(self.envs.len() as u64)?;
         }
         Ok(())
     }
@@ -370,6 +380,24 @@ mod tests {
         assert_eq!(b.state()[sd - 1], 0.0);
         assert_eq!(b.final_state()[sd - 1], 1.0);
         assert!(b.step(&stay[1..]).is_err());
+    }
+
+    #[test]
+    fn pool_refreshes_by_env_steps() {
+        let cfg = EnvConfig {
+            train_pool_refresh_steps: 10,
+            ..small_cfg()
+        };
+        let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
+        let drawn = |b: &BatchEnv| b.pool.as_ref().unwrap().stream.drawn();
+        assert_eq!(drawn(&b), 4);
+        // Random actions end episodes quickly; the refresh rate does not depend on it.
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..20 {
+            let a: Vec<u8> = (0..12).map(|_| rng.gen_range(0..7)).collect();
+            b.step(&a).unwrap();
+        }
+        assert_eq!(drawn(&b), 4 + 60 / 10);
     }
 
     #[test]

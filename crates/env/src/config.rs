@@ -33,10 +33,12 @@ pub struct EnvConfig {
     pub mask_blocked_moves: bool,
     /// Training maps: size of the cached pool of instances (see `batch.rs`; default 128).
     pub train_pool_size: usize,
-    /// Training maps: one pool slot is replaced by a fresh instance every this many resets
-    /// (default 8, so each instance serves about 8 episodes; 1 = one fresh instance per
-    /// episode on average). A fresh 40³ instance costs milliseconds (docs/perf/env.md).
-    pub train_pool_refresh: usize,
+    /// Training maps: one pool slot is replaced by a fresh instance every this many
+    /// environment steps, summed over the batch (default 400: each instance serves about 400
+    /// env steps, i.e. ~8 episodes of 50 steps). Counting steps, not resets, bounds the cost of
+    /// fresh instances per step (a fresh 40³ instance costs milliseconds, docs/perf/env.md)
+    /// even when a random early policy ends episodes within a few steps.
+    pub train_pool_refresh_steps: usize,
 }
 
 impl Default for EnvConfig {
@@ -52,7 +54,7 @@ impl Default for EnvConfig {
             reward: RewardConfig::default(),
             mask_blocked_moves: false,
             train_pool_size: 128,
-            train_pool_refresh: 8,
+            train_pool_refresh_steps: 400,
         }
     }
 }
@@ -109,8 +111,8 @@ impl EnvConfig {
         if self.train_pool_size == 0 {
             return Err(EnvError::config("train_pool_size", "must be >= 1"));
         }
-        if self.train_pool_refresh == 0 {
-            return Err(EnvError::config("train_pool_refresh", "must be >= 1"));
+        if self.train_pool_refresh_steps == 0 {
+            return Err(EnvError::config("train_pool_refresh_steps", "must be >= 1"));
         }
         Ok(())
     }
