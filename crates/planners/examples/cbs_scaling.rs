@@ -7,7 +7,8 @@
 //!
 //! `cargo run --release -p pgl-planners --example cbs_scaling -- [COUNT] [TIME_LIMIT_S] [CASE ...]`
 //! with each CASE `SIZE:UAVS[:PLACEMENT[:DENSITY]]`, e.g. `20:16:cross:0.2` (placement
-//! `uniform` or `cross`, obstacle density; defaults: the suite defaults).
+//! `uniform` or `cross`, obstacle density; defaults: the suite defaults). A case `plain` turns
+//! CBS's conflict prioritisation and bypass off (the ablation in docs/perf/planners.md).
 
 use std::time::Instant;
 
@@ -33,17 +34,26 @@ fn main() {
             })
             .collect();
     }
+    // `plain` anywhere among the cases: CBS without conflict prioritisation and bypass.
+    let plain = args.iter().any(|a| a == "plain");
     let cfg = CbsConfig {
         time_limit_s: Some(limit),
+        prioritize_conflicts: !plain,
+        bypass: !plain,
         ..CbsConfig::default()
     };
     println!(
-        "suite seed 7, {count} instances each, CBS budget {limit} s / {} nodes per instance",
-        cfg.max_nodes
+        "suite seed 7, {count} instances each, CBS budget {limit} s / {} nodes per instance{}",
+        cfg.max_nodes,
+        if plain {
+            ", plain CBS (no prioritisation, no bypass)"
+        } else {
+            ""
+        }
     );
     println!();
-    println!("| size | UAVs | placement | density | CBS optimal | CBS total s | of which tables s | CBS max s | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| size | UAVs | placement | density | CBS optimal | CBS total s | of which tables s | CBS max s | CBS nodes | soc/soc_lb | PP solved | PP soc / CBS soc | A* paths collide |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for case in cases {
         let (size, n) = (case.size, case.n);
         let mut world = WorldConfig::cube(size);
@@ -58,6 +68,7 @@ fn main() {
             .instances()
             .expect("suite generates");
         let (mut optimal, mut total, mut worst, mut tables) = (0usize, 0.0f64, 0.0f64, 0.0f64);
+        let mut nodes = 0u64;
         let (mut soc_sum, mut lb_sum) = (0u64, 0u64);
         let (mut pp_solved, mut pp_soc, mut pp_ref) = (0usize, 0u64, 0u64);
         let mut collide = 0usize;
@@ -72,6 +83,7 @@ fn main() {
             .expect("valid instance");
             tables += clock.elapsed().as_secs_f64();
             let out = plan_cbs(&pr, &cfg);
+            nodes += out.stats.high_level_generated;
             let dt = clock.elapsed().as_secs_f64();
             total += dt;
             worst = worst.max(dt);
@@ -100,7 +112,7 @@ fn main() {
             }
         };
         println!(
-            "| {size}³ | {n} | {:?} | {} | {optimal}/{count} | {total:.3} | {tables:.3} | {worst:.3} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
+            "| {size}³ | {n} | {:?} | {} | {optimal}/{count} | {total:.3} | {tables:.3} | {worst:.3} | {nodes} | {:.4} | {pp_solved}/{count} | {:.4} | {collide}/{count} |",
             world_placement(&case),
             case.density.map_or("default".to_string(), |d| d.to_string()),
             ratio(soc_sum, lb_sum),

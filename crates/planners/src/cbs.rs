@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::conflicts::{first_conflicts, Conflict, ConflictKind};
+use crate::conflicts::{first_conflicts, update_conflicts, Conflict, ConflictKind};
 use crate::constraints::{ConflictTable, Constraints};
 use crate::graph::Cell;
 use crate::mdd::Mdd;
@@ -266,10 +266,6 @@ impl<'p> Cbs<'p> {
         paths.iter().map(|p| p.as_ref().clone()).collect()
     }
 
-    fn conflicts_of(&self, paths: &[Rc<Vec<Cell>>]) -> Vec<Conflict> {
-        first_conflicts(self.problem, &Self::paths_of(paths))
-    }
-
     /// The root: every UAV's shortest path, planned in index order, each avoiding conflicts
     /// with those already planned where that costs nothing.
     fn root(&mut self) -> Option<Node> {
@@ -280,7 +276,7 @@ impl<'p> Cbs<'p> {
             let p = self.replan(a, &paths)?;
             paths.push(Rc::new(p));
         }
-        let conflicts = self.conflicts_of(&paths);
+        let conflicts = first_conflicts(self.problem, &paths);
         let cost = paths.iter().map(|p| p.len() as u64 - 1).sum();
         Some(Node {
             constraints: Vec::new(),
@@ -332,7 +328,7 @@ impl<'p> Cbs<'p> {
                 };
                 let mut paths = node.paths.clone();
                 paths[agent] = Rc::new(path);
-                let conflicts = self.conflicts_of(&paths);
+                let conflicts = update_conflicts(self.problem, &node.conflicts, &paths, agent);
                 let child_cost = node.cost - (node.paths[agent].len() as u64 - 1)
                     + (paths[agent].len() as u64 - 1);
                 if self.cfg.bypass
