@@ -46,10 +46,11 @@ fn batch_step(c: &mut Criterion) {
                 })
             },
         );
-        // A policy that hovers, with no time limit: pure stepping (observations with priors,
-        // state, avail, reward), no resets at all.
+        // A policy that hovers, with no time limit and no pool refresh: pure stepping
+        // (observations with priors, state, avail, reward), no resets, no new instances.
         let hover_cfg = EnvConfig {
             max_steps: usize::MAX,
+            train_pool_refresh_steps: usize::MAX,
             ..cfg.clone()
         };
         let mut env = BatchEnv::new_train(&hover_cfg, B, 1).unwrap();

@@ -81,9 +81,11 @@ fn main() {
     );
     const B: usize = 128;
     for size in [20usize, 30, 40] {
-        // Pure stepping: hovering UAVs, no time limit, so no resets.
+        // Pure stepping: hovering UAVs, no time limit and no pool refresh, so no resets and
+        // no new instances.
         let cfg = EnvConfig {
             max_steps: usize::MAX,
+            train_pool_refresh_steps: usize::MAX,
             train_pool_size: 32,
             ..EnvConfig::cube(size)
         };
@@ -97,8 +99,9 @@ fn main() {
             }),
             Some(((B * n) as f64, "agent-steps")),
         );
-        // A moving policy with resets: follow the reference path with probability 0.9,
-        // otherwise a random action (episodes end by success or collision, pool resets).
+        // A moving policy with resets and the default pool refresh (one new instance per 400
+        // env steps): follow the reference path with probability 0.9, otherwise a random
+        // action (episodes end by success or collision).
         let cfg = EnvConfig {
             train_pool_size: 32,
             ..EnvConfig::cube(size)
