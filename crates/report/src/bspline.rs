@@ -140,8 +140,8 @@ impl SmoothedPath {
 
 /// The parameter `u` at which the clock spline `τ(u) = Σ_j j·N_j(u)` reads `t`. `τ` is
 /// strictly increasing from `τ(0) = 0` to `τ(spans) = n`, so the root is bracketed; the
-/// Illinois variant of regula falsi finds it to 1e-12 in a handful of evaluations (τ is the
-/// identity plus a constant away from the clamped ends).
+/// Illinois variant of regula falsi finds it to 1e-12 in a handful of evaluations near the
+/// clamped ends; elsewhere τ is the identity plus one (checked by `the_clock_is_inverted`).
 fn param_at_time(clock: &BSpline, t: f64) -> f64 {
     let n = (clock.control.len() - 1) as f64;
     let (mut a, mut b) = (0.0, clock.spans() as f64);
@@ -150,6 +150,12 @@ fn param_at_time(clock: &BSpline, t: f64) -> f64 {
     }
     if t >= n {
         return b;
+    }
+    // Cubic clock: on u ∈ [2, n − 4] every control point of the span has j = ξ_j + 1 (ξ the
+    // Greville abscissa), so by linear precision τ(u) = u + 1 exactly: most samples need no
+    // search at all.
+    if clock.degree == 3 && t >= 3.0 && t <= n - 3.0 {
+        return t - 1.0;
     }
     let f = |u: f64| clock.eval(u)[0] - t;
     let (mut fa, mut fb) = (-t, n - t);
