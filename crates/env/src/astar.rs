@@ -106,6 +106,7 @@ pub struct AstarSearcher {
 }
 
 impl AstarSearcher {
+    /// Buffers for grids of `dims`.
     pub fn new(dims: Dims) -> Self {
         let n = dims.len();
         Self {

@@ -179,18 +179,22 @@ impl BatchEnv {
         e.write_avail(&mut self.avail[k * n * Action::COUNT..(k + 1) * n * Action::COUNT]);
     }
 
+    /// B, the number of environments.
     pub fn n_envs(&self) -> usize {
         self.envs.len()
     }
 
+    /// N, the number of UAVs per environment.
     pub fn n_agents(&self) -> usize {
         self.layout.n_agents
     }
 
+    /// Floats per agent observation.
     pub fn obs_dim(&self) -> usize {
         self.layout.obs_dim
     }
 
+    /// Floats per global state.
     pub fn state_dim(&self) -> usize {
         self.layout.state_dim
     }

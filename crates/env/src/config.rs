@@ -26,7 +26,9 @@ pub struct EnvConfig {
     pub terminate_on_collision: bool,
     /// Flight-distance limit d_Lmax per UAV in voxels (None: no limit). Exceeding it truncates.
     pub d_lmax: Option<f32>,
+    /// The A* prior (PGL-QMIX) or its removal (No-Prior).
     pub prior: PriorConfig,
+    /// Reward coefficients.
     pub reward: RewardConfig,
     /// When true `avail` masks moves into obstacles or off the grid (default false: the agents
     /// must learn it from the clearance features, as in the paper).
@@ -182,6 +184,7 @@ impl Default for RewardConfig {
 }
 
 impl RewardConfig {
+    /// Checks every coefficient.
     pub fn validate(&self) -> Result<(), EnvError> {
         if !(0.0..=1.0).contains(&self.gamma) {
             return Err(EnvError::config(

@@ -92,6 +92,7 @@ impl DistanceField {
         Self { dims, dist }
     }
 
+    /// The grid size.
     pub fn dims(&self) -> Dims {
         self.dims
     }

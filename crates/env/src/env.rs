@@ -33,6 +33,7 @@ const NO_ACTION: u8 = u8::MAX;
 /// What one step produced.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepInfo {
+    /// Each reward term.
     pub terms: RewardTerms,
     /// Sum of the terms.
     pub reward: f32,
@@ -51,7 +52,9 @@ pub struct EpisodeStats {
     pub env: usize,
     /// Undiscounted sum of team rewards.
     pub episode_return: f32,
+    /// How it ended.
     pub outcome: Outcome,
+    /// Steps taken (episode length T).
     pub steps: usize,
     /// Flight distance per UAV (moves, in voxels).
     pub path_lengths: Vec<f32>,
@@ -164,18 +167,22 @@ impl Env {
         Ok(())
     }
 
+    /// Observation and state layout.
     pub fn layout(&self) -> &ObsLayout {
         &self.layout
     }
 
+    /// The instance of the current episode.
     pub fn instance(&self) -> &Arc<Instance> {
         &self.inst
     }
 
+    /// Current positions, one per UAV.
     pub fn positions(&self) -> &[Pos] {
         &self.pos
     }
 
+    /// Which UAVs are at their targets.
     pub fn arrived(&self) -> &[bool] {
         &self.arrived
     }
@@ -185,6 +192,7 @@ impl Env {
         self.t
     }
 
+    /// Whether the episode has terminated or been truncated.
     pub fn is_done(&self) -> bool {
         self.terminated || self.truncated
     }

@@ -35,7 +35,9 @@ pub struct InstanceRecord {
     pub dims: [usize; 3],
     /// Run lengths, alternating free / obstacle, starting with free.
     pub obstacles_rle: Vec<u32>,
+    /// Start per UAV.
     pub starts: Vec<[i32; 3]>,
+    /// Target per UAV.
     pub targets: Vec<[i32; 3]>,
     /// A* path per UAV, start and target included.
     pub ref_paths: Vec<Vec<[i32; 3]>>,
@@ -44,15 +46,21 @@ pub struct InstanceRecord {
 /// A whole suite file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SuiteFile {
+    /// [`SUITE_FORMAT`].
     pub format: String,
+    /// [`SUITE_VERSION`].
     pub version: u32,
+    /// Cube side.
     pub size: usize,
+    /// Suite seed.
     pub seed: u64,
+    /// Number of instances.
     pub count: usize,
     /// The world config the suite was generated with.
     pub world: WorldConfig,
     /// [`fingerprint`] of the instances, 16 hex digits.
     pub fingerprint: String,
+    /// The instances, in suite order.
     pub instances: Vec<InstanceRecord>,
 }
 
@@ -269,10 +277,12 @@ impl SuiteFile {
         Ok(out)
     }
 
+    /// Writes atomically (temporary file + rename).
     pub fn write(&self, path: &Path) -> Result<(), EnvError> {
         write_json_atomic(path, self)
     }
 
+    /// Reads and parses; call [`SuiteFile::to_instances`] to decode and check.
     pub fn read(path: &Path) -> Result<Self, EnvError> {
         read_json(path)
     }
@@ -322,13 +332,17 @@ impl SuiteFile {
 /// What `pglqmix suite show` prints.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SuiteSummary {
+    /// Number of instances.
     pub instances: usize,
     /// Most UAVs in one instance.
     pub uavs: usize,
+    /// Mean obstacle fraction.
     pub mean_density: f64,
     /// Reference path lengths in moves.
     pub mean_ref_len: f64,
+    /// Shortest reference path (moves).
     pub min_ref_len: usize,
+    /// Longest reference path (moves).
     pub max_ref_len: usize,
 }
 

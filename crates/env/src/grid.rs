@@ -13,12 +13,16 @@ use serde::{Deserialize, Serialize};
     Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
 )]
 pub struct Pos {
+    /// Coordinate along x (fastest in the flat index).
     pub x: i32,
+    /// Coordinate along y.
     pub y: i32,
+    /// Coordinate along z (altitude; buildings stand on z = 0).
     pub z: i32,
 }
 
 impl Pos {
+    /// The position `(x, y, z)`.
     pub const fn new(x: i32, y: i32, z: i32) -> Self {
         Self { x, y, z }
     }
@@ -47,6 +51,7 @@ impl Pos {
         Pos::new(self.x + dx, self.y + dy, self.z + dz)
     }
 
+    /// `[x, y, z]`, the JSON encoding.
     pub fn to_array(self) -> [i32; 3] {
         [self.x, self.y, self.z]
     }
@@ -63,12 +68,19 @@ impl From<[i32; 3]> for Pos {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum Action {
+    /// Index 0: one voxel towards +x.
     PlusX = 0,
+    /// Index 1: one voxel towards −x.
     MinusX = 1,
+    /// Index 2: one voxel towards +y.
     PlusY = 2,
+    /// Index 3: one voxel towards −y.
     MinusY = 3,
+    /// Index 4: one voxel up (+z).
     PlusZ = 4,
+    /// Index 5: one voxel down (−z).
     MinusZ = 5,
+    /// Index 6: stay in place.
     Stay = 6,
 }
 
@@ -95,6 +107,7 @@ impl Action {
         Action::MinusZ,
     ];
 
+    /// The action index used by every Q head.
     pub fn index(self) -> usize {
         self as usize
     }
@@ -104,6 +117,7 @@ impl Action {
         Action::ALL.get(i).copied()
     }
 
+    /// The displacement `[dx, dy, dz]`.
     pub fn delta(self) -> [i32; 3] {
         match self {
             Action::PlusX => [1, 0, 0],
@@ -126,12 +140,16 @@ impl Action {
 /// Grid dimensions in voxels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Dims {
+    /// Voxels along x.
     pub nx: usize,
+    /// Voxels along y.
     pub ny: usize,
+    /// Voxels along z.
     pub nz: usize,
 }
 
 impl Dims {
+    /// Dimensions `nx × ny × nz`.
     pub const fn new(nx: usize, ny: usize, nz: usize) -> Self {
         Self { nx, ny, nz }
     }
@@ -141,14 +159,17 @@ impl Dims {
         Self::new(n, n, n)
     }
 
+    /// Number of voxels.
     pub const fn len(self) -> usize {
         self.nx * self.ny * self.nz
     }
 
+    /// Whether there is no voxel at all.
     pub const fn is_empty(self) -> bool {
         self.len() == 0
     }
 
+    /// Whether `p` lies inside the grid.
     pub fn contains(self, p: Pos) -> bool {
         p.x >= 0
             && p.y >= 0
@@ -198,6 +219,7 @@ impl Grid {
         (blocked.len() == dims.len()).then_some(Self { dims, blocked })
     }
 
+    /// The grid size.
     pub fn dims(&self) -> Dims {
         self.dims
     }
@@ -219,6 +241,7 @@ impl Grid {
         self.blocked[i]
     }
 
+    /// Marks the in-bounds voxel `p` as obstacle (`true`) or free.
     pub fn set_blocked(&mut self, p: Pos, blocked: bool) {
         let i = self.dims.index(p);
         self.blocked[i] = blocked;

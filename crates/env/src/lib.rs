@@ -8,6 +8,7 @@
 
 // Index loops over several parallel per-UAV arrays read better than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod astar;
 pub mod batch;

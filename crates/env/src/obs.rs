@@ -29,22 +29,35 @@ pub const OTHER_ENTRY: usize = 5;
 /// Offsets of every observation field (see the module table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ObsLayout {
+    /// N, the number of UAVs.
     pub n_agents: usize,
     /// K, or 0 when the prior is disabled.
     pub prior_k: usize,
+    /// Own position (3).
     pub pos: usize,
+    /// Own target (3).
     pub target: usize,
+    /// Target − position (3).
     pub rel_target: usize,
+    /// Distance to target (1).
     pub target_dist: usize,
+    /// Own arrival flag (1).
     pub arrived: usize,
+    /// Nearest-obstacle distance (1).
     pub obstacle_dist: usize,
+    /// Clearance along the six moves (6).
     pub clearance: usize,
+    /// Other UAVs, [`OTHER_ENTRY`] floats each (5·(N−1)).
     pub others: usize,
+    /// Agent id one-hot (N).
     pub agent_id: usize,
+    /// Last action one-hot (7).
     pub last_action: usize,
+    /// Prior entries (5·K; empty when the prior is disabled).
     pub prior: usize,
     /// Total length.
     pub obs_dim: usize,
+    /// Length of the global state.
     pub state_dim: usize,
 }
 

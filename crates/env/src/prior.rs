@@ -52,13 +52,19 @@ pub fn first_ahead(path: &[Pos], p: Pos) -> usize {
 
 /// Everything the prior of one UAV needs at one step.
 pub struct PriorInput<'a> {
+    /// The UAV's reference path (6-connected, start to target).
     pub path: &'a [Pos],
+    /// The UAV's position p_i(t).
     pub pos: Pos,
+    /// The UAV's target TA_i.
     pub target: Pos,
     /// Positions of all UAVs; `uavs[me] == pos`. Only the others within r_o of `pos` count.
     pub uavs: &'a [Pos],
+    /// Index of this UAV in `uavs`.
     pub me: usize,
+    /// Distance field of the instance.
     pub distance: &'a DistanceField,
+    /// Perception radius r_o.
     pub r_o: f32,
 }
 

@@ -35,10 +35,12 @@ pub struct RewardTerms {
 }
 
 impl RewardTerms {
+    /// The step's reward: the sum of the terms.
     pub fn total(&self) -> f32 {
         self.as_array().iter().sum()
     }
 
+    /// The terms in [`TERM_NAMES`] order.
     pub fn as_array(&self) -> [f32; N_TERMS] {
         [
             self.shaping,
@@ -62,14 +64,18 @@ pub fn soft_violation(d: f32, margin: f32) -> f32 {
 pub struct StepMeasures {
     /// Team-average distance to targets before and after the step (d_g(t), d_g(t+1)).
     pub d_g_before: f32,
+    /// See `d_g_before`.
     pub d_g_after: f32,
     /// Smallest distance to an obstacle over the UAVs still flying after the step
     /// (`f32::INFINITY` when none is flying).
     pub min_obstacle_dist: f32,
     /// Smallest distance between two UAVs, over pairs where at least one is still flying.
     pub min_uav_dist: f32,
+    /// UAVs arriving at their targets in this step.
     pub arrivals: usize,
+    /// The last UAV arrived in this step and no collision ever happened.
     pub success: bool,
+    /// A collision happened in this step.
     pub collision: bool,
 }
 

@@ -33,8 +33,11 @@ pub enum CollisionKind {
 /// One violation. For pairwise kinds `uav < other`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub struct Collision {
+    /// The rule violated.
     pub kind: CollisionKind,
+    /// The UAV (the lower index for pairwise kinds).
     pub uav: usize,
+    /// The other UAV of a pairwise kind.
     pub other: Option<usize>,
     /// Time index of the positions where the violation is observed (`next` is time `t`).
     pub t: usize,

@@ -17,11 +17,14 @@ use crate::grid::{Grid, Pos};
 /// Starts and targets, one per UAV.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Scenario {
+    /// Start voxel per UAV.
     pub starts: Vec<Pos>,
+    /// Target voxel per UAV.
     pub targets: Vec<Pos>,
 }
 
 impl Scenario {
+    /// Number of UAVs.
     pub fn n_uavs(&self) -> usize {
         self.starts.len()
     }
@@ -61,6 +64,7 @@ impl std::str::FromStr for Placement {
 pub struct ScenarioConfig {
     /// Number of UAVs (paper: 4).
     pub n_uavs: usize,
+    /// How starts and targets are drawn (default uniform).
     pub placement: Placement,
     /// Minimum Euclidean start–target distance in voxels (default 6; not in the paper, it keeps
     /// trivial episodes out of the suites).
@@ -84,6 +88,7 @@ impl Default for ScenarioConfig {
 }
 
 impl ScenarioConfig {
+    /// Checks every field; [`place_scenario`] calls it first.
     pub fn validate(&self) -> Result<(), EnvError> {
         if self.n_uavs == 0 {
             return Err(EnvError::config("scenario.n_uavs", "must be >= 1"));

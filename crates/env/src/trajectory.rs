@@ -33,8 +33,11 @@ pub enum Outcome {
 /// Which suite a trajectory file refers to; `fingerprint` pins the exact instances.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SuiteRef {
+    /// Cube side.
     pub size: usize,
+    /// Suite seed.
     pub seed: u64,
+    /// Number of instances.
     pub count: usize,
     /// [`crate::format::fingerprint`] of the suite's instances, 16 hex digits.
     pub fingerprint: String,
@@ -64,7 +67,9 @@ pub struct EpisodeTrajectory {
     /// Per UAV, its position at t = 0..=T (`[x, y, z]`); a UAV that finished early may stop
     /// early (it stays at its last position).
     pub paths: Vec<Vec<[i32; 3]>>,
+    /// How the episode ended.
     pub outcome: Outcome,
+    /// The producer's own metrics, if any.
     pub claimed: Option<ClaimedMetrics>,
 }
 
@@ -81,15 +86,20 @@ impl EpisodeTrajectory {
 /// A whole trajectory file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrajectoryFile {
+    /// [`TRAJECTORY_FORMAT`].
     pub format: String,
+    /// [`TRAJECTORY_VERSION`].
     pub version: u32,
+    /// The suite the episodes ran on.
     pub suite: SuiteRef,
     /// Producer, e.g. "pgl-qmix", "qmix", "cbs".
     pub algo: String,
+    /// One episode per solved instance.
     pub episodes: Vec<EpisodeTrajectory>,
 }
 
 impl TrajectoryFile {
+    /// A file of the current format and version.
     pub fn new(suite: SuiteRef, algo: impl Into<String>, episodes: Vec<EpisodeTrajectory>) -> Self {
         Self {
             format: TRAJECTORY_FORMAT.into(),
@@ -129,10 +139,12 @@ impl TrajectoryFile {
         Ok(())
     }
 
+    /// Serialises to a JSON string.
     pub fn to_json(&self) -> Result<String, EnvError> {
         Ok(serde_json::to_string(self)?)
     }
 
+    /// Parses and checks (format, version, instance indices).
     pub fn from_json(s: &str) -> Result<Self, EnvError> {
         let f: Self = serde_json::from_str(s)?;
         f.check()?;
@@ -144,6 +156,7 @@ impl TrajectoryFile {
         write_json_atomic(path, self)
     }
 
+    /// Reads, parses and checks a file.
     pub fn read(path: &Path) -> Result<Self, EnvError> {
         let f: Self = read_json(path)?;
         f.check()?;

@@ -23,7 +23,9 @@ use crate::scenario::{place_scenario, Scenario, ScenarioConfig};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldConfig {
+    /// The obstacle generator.
     pub map: MapConfig,
+    /// Starts and targets.
     pub scenario: ScenarioConfig,
     /// Cost terms of the reference-path A* (default: plain shortest paths).
     pub astar: AstarOptions,
@@ -42,9 +44,11 @@ impl WorldConfig {
 /// One world: map, distance field, scenario and reference paths.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Instance {
+    /// The voxel grid.
     pub grid: Grid,
     /// Distance to the nearest obstacle, boundary counted as obstacle.
     pub distance: DistanceField,
+    /// Starts and targets.
     pub scenario: Scenario,
     /// A* path per UAV, start and target included.
     pub ref_paths: Vec<Vec<Pos>>,
@@ -106,10 +110,12 @@ impl Instance {
         })
     }
 
+    /// The grid size.
     pub fn dims(&self) -> Dims {
         self.grid.dims()
     }
 
+    /// Number of UAVs.
     pub fn n_uavs(&self) -> usize {
         self.scenario.n_uavs()
     }
@@ -147,7 +153,9 @@ pub fn make_instance(world: &WorldConfig, seed: u64) -> Result<Instance, EnvErro
 /// Which seed stream an instance comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stream {
+    /// Evaluation suites (top seed bit 0).
     Suite,
+    /// Training instances (top seed bit 1).
     Train,
 }
 
@@ -172,6 +180,7 @@ pub fn instance_seed(stream: Stream, base: u64, k: u64) -> u64 {
 pub struct Suite {
     /// Cube side (20, 30, 40 in the paper).
     pub size: usize,
+    /// Suite seed.
     pub seed: u64,
     /// Number of instances (paper: 128 evaluation maps).
     pub count: usize,
@@ -245,6 +254,7 @@ pub struct TrainStream {
 }
 
 impl TrainStream {
+    /// The stream of training instances for `seed`; validates the world config.
     pub fn new(world: WorldConfig, seed: u64) -> Result<Self, EnvError> {
         world.map.validate()?;
         world.scenario.validate()?;
@@ -255,6 +265,7 @@ impl TrainStream {
         })
     }
 
+    /// The world config instances are drawn from.
     pub fn world(&self) -> &WorldConfig {
         &self.world
     }
