@@ -10,6 +10,7 @@ use pgl_planners::{
     Problem, Status, D_MIN,
 };
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -87,7 +88,13 @@ fn budget() -> CbsConfig {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+    // A fixed seed: CI sees the same 512 worlds every run (the repository's reproducibility
+    // rule); change it locally to explore others.
+    #![proptest_config(ProptestConfig {
+        cases: 512,
+        rng_seed: RngSeed::Fixed(20_251_215),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn cbs_is_optimal_conflict_free_and_beats_pp(

@@ -25,8 +25,11 @@ enum AlgoArg {
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum OrderArg {
+    /// UAV 0 first, then 1, …
     Index,
+    /// Longest independent shortest path first.
     Longest,
+    /// Shortest independent path first.
     Shortest,
 }
 
