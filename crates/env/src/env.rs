@@ -774,4 +774,57 @@ mod tests {
         assert!(e.step(&[9, 0]).is_err());
         assert!(e.step(&[0]).is_err());
     }
+
+    #[test]
+    fn swap_and_finished_uav_in_the_way_are_collisions() {
+        let cfg = EnvConfig::default();
+        // Swap: UAV 0 at (1,1,1), UAV 1 moved next to it at (1,2,1), then they exchange.
+        let mut e = env(&cfg);
+        e.step(&[STAY, 3]).unwrap();
+        let info = e.step(&[PY, 3]).unwrap();
+        assert!(info.terminated);
+        assert_eq!(
+            e.last_collisions()[0].kind,
+            crate::rules::CollisionKind::Swap
+        );
+        // UAV 0 finishes at (4,1,1); UAV 1 then flies into that voxel.
+        let sc = Scenario {
+            starts: vec![Pos::new(3, 1, 1), Pos::new(4, 3, 1)],
+            targets: vec![Pos::new(4, 1, 1), Pos::new(4, 0, 1)],
+        };
+        let inst = Arc::new(
+            Instance::from_parts(Grid::empty(Dims::cube(6)), sc, AstarOptions::default()).unwrap(),
+        );
+        let mut e = Env::new(&cfg, inst, false).unwrap();
+        let info = e.step(&[PX, 3]).unwrap();
+        assert_eq!(info.terms.arrival, cfg.reward.arrival_bonus);
+        assert!(e.arrived()[0] && !info.terminated);
+        // UAV 0's action is ignored (it stays); UAV 1 moves −y into (4,1,1).
+        let info = e.step(&[MX, 3]).unwrap();
+        assert!(info.terminated);
+        assert_eq!(e.positions()[0], Pos::new(4, 1, 1));
+        assert_eq!(
+            e.last_collisions()[0].kind,
+            crate::rules::CollisionKind::SameVoxel
+        );
+        assert_eq!(e.outcome(), Some(Outcome::Collision));
+    }
+
+    #[test]
+    fn leaving_the_grid_gives_a_finite_blind_observation() {
+        let cfg = EnvConfig::default();
+        let mut e = env(&cfg);
+        e.step(&[MX, STAY]).unwrap();
+        assert!(e.step(&[MX, STAY]).unwrap().terminated);
+        assert_eq!(e.positions()[0], Pos::new(-1, 1, 1));
+        let l = *e.layout();
+        let mut o = vec![f32::NAN; 2 * l.obs_dim];
+        e.write_obs(&mut o);
+        assert!(o.iter().all(|v| v.is_finite()));
+        assert_eq!(o[l.obstacle_dist], 0.0);
+        assert!(o[l.clearance..l.clearance + 6].iter().all(|&c| c == 0.0));
+        let mut s = vec![f32::NAN; l.state_dim];
+        e.write_state(&mut s);
+        assert!(s.iter().all(|v| v.is_finite()));
+    }
 }

@@ -168,3 +168,66 @@ fn bad_files_are_errors() {
         Err(pgl_env::EnvError::BadFormat { .. })
     ));
 }
+
+#[test]
+fn the_reward_prefers_following_the_prior_to_acting_at_random() {
+    // Same 32 instances, two policies: the reference-path follower must earn more on average
+    // and succeed more often than uniform random actions, or the reward is mis-designed.
+    let cfg = EnvConfig::cube(16);
+    let instances = Suite::with_world(16, 3, 32, cfg.world.clone())
+        .instances()
+        .unwrap();
+    let run = |guided: bool| {
+        let mut batch = BatchEnv::new_eval(&cfg, instances.clone()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let n = batch.n_agents();
+        let mut ret = vec![0.0f64; batch.n_envs()];
+        while !batch.all_done() {
+            let actions: Vec<u8> = if guided {
+                batch.envs().iter().flat_map(follow).collect()
+            } else {
+                (0..batch.n_envs() * n)
+                    .map(|_| rng.gen_range(0..7))
+                    .collect()
+            };
+            batch.step(&actions).unwrap();
+            for (r, &x) in ret.iter_mut().zip(batch.reward()) {
+                *r += x as f64;
+            }
+        }
+        let successes = batch
+            .trajectories()
+            .iter()
+            .filter(|e| e.outcome == Outcome::Success)
+            .count();
+        (ret.iter().sum::<f64>() / ret.len() as f64, successes)
+    };
+    let (guided_ret, guided_ok) = run(true);
+    let (random_ret, random_ok) = run(false);
+    assert!(
+        guided_ret > random_ret + 10.0,
+        "guided {guided_ret} vs random {random_ret}"
+    );
+    assert!(guided_ok > random_ok, "{guided_ok} vs {random_ok}");
+    assert!(random_ret < 0.0, "random play should not pay: {random_ret}");
+}
+
+#[test]
+fn eval_batches_reject_bad_input() {
+    let cfg = EnvConfig::cube(10);
+    assert!(BatchEnv::new_eval(&cfg, vec![]).is_err());
+    let mut a = Suite::new(10, 1, 1).instances().unwrap();
+    let mut three = pgl_env::WorldConfig::cube(10);
+    three.scenario.n_uavs = 3;
+    a.extend(Suite::with_world(10, 1, 1, three).instances().unwrap());
+    assert!(matches!(
+        BatchEnv::new_eval(&cfg, a),
+        Err(pgl_env::EnvError::LengthMismatch { .. })
+    ));
+    let bad = EnvConfig {
+        max_steps: 0,
+        ..EnvConfig::cube(10)
+    };
+    assert!(BatchEnv::new_train(&bad, 2, 0).is_err());
+    assert!(BatchEnv::new_train(&cfg, 0, 0).is_err());
+}
