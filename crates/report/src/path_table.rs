@@ -84,6 +84,12 @@ pub fn table4(sets: &[MeasuredSet], kind: RouteKind) -> Table {
         Column::new("Min Obst distance", "min_obstacle_dist", 1.0, 2),
         Column::new("Avg Obst distance", "avg_obstacle_dist", 1.0, 2),
         Column::new("Inter-UAV Min Distance", "inter_uav_min_dist", 1.0, 2),
+        Column::new(
+            "Inter-UAV Mean Closest Distance",
+            "inter_uav_mean_closest_dist",
+            1.0,
+            2,
+        ),
         Column::new("Avg Path Length", "avg_path_len", 1.0, 2),
         Column::new("Max Path Length", "max_path_len", 1.0, 2),
     ];
@@ -114,14 +120,15 @@ pub fn table4(sets: &[MeasuredSet], kind: RouteKind) -> Table {
             stat(&|e| Some(e.min_obstacle_dist)),
             stat(&|e| Some(e.avg_obstacle_dist)),
             stat(&|e| e.inter_uav_min_dist),
+            stat(&|e| e.inter_uav_mean_closest_dist),
             stat(&|e| Some(e.avg_path_len)),
             stat(&|e| Some(e.max_path_len)),
         ]);
     }
     t.notes = vec![
         "Per episode: min / sample-mean Euclidean distance to the nearest obstacle voxel centre \
-         (grid boundary counts as obstacle), time-aligned minimum distance between two UAVs, \
-         mean and max over UAVs of the flight length; cells are mean ± std over the episodes \
+         (grid boundary counts as obstacle), time-aligned minimum distance between two UAVs and \
+         its time average (mean closest-pair distance), mean and max over UAVs of the flight length; cells are mean ± std over the episodes \
          used (successful ones unless --all-episodes), in voxels."
             .into(),
     ];
@@ -141,6 +148,7 @@ pub fn episodes_table(sets: &[MeasuredSet]) -> Table {
             ("min obst", "min_obstacle_dist"),
             ("avg obst", "avg_obstacle_dist"),
             ("inter-UAV min", "inter_uav_min_dist"),
+            ("inter-UAV mean closest", "inter_uav_mean_closest_dist"),
             ("avg length", "avg_path_len"),
             ("max length", "max_path_len"),
         ] {
@@ -166,6 +174,7 @@ pub fn episodes_table(sets: &[MeasuredSet]) -> Table {
                     Some(p.min_obstacle_dist),
                     Some(p.avg_obstacle_dist),
                     p.inter_uav_min_dist,
+                    p.inter_uav_mean_closest_dist,
                     Some(p.avg_path_len),
                     Some(p.max_path_len),
                 ] {

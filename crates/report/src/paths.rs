@@ -10,7 +10,8 @@
 //! - **min obstacle distance** = `min_{i,s} clear(s)`, **avg obstacle distance** =
 //!   `mean_{i,s} clear(s)` (sample-weighted);
 //! - **inter-UAV min distance** = `min_t min_{i<j} ‖p_i(t) − p_j(t)‖`, time-aligned, a
-//!   finished UAV holding its last position (it stays at its target).
+//!   finished UAV holding its last position (it stays at its target), and its time average
+//!   `mean_t min_{i<j} ‖p_i(t) − p_j(t)‖` (an extra column: the paper's definition is unclear).
 //!
 //! `T_i` is the route's last step before trailing repeats of its final position (the arrival
 //! step of a finished UAV).
@@ -68,6 +69,9 @@ pub struct PathSummary {
     pub avg_obstacle_dist: f64,
     /// Time-aligned `min_t min_{i<j} ‖p_i(t) − p_j(t)‖`; `None` with fewer than two UAVs.
     pub inter_uav_min_dist: Option<f64>,
+    /// `mean_t min_{i<j} ‖p_i(t) − p_j(t)‖`, the closest pair's distance averaged over the
+    /// episode (until the last UAV's route ends); `None` with fewer than two UAVs.
+    pub inter_uav_mean_closest_dist: Option<f64>,
     /// `mean_i L_i`.
     pub avg_path_len: f64,
     /// `max_i L_i`.
@@ -138,17 +142,18 @@ pub fn episode_path_metrics(
     }
 
     let horizon = routes.iter().map(Vec::len).max().unwrap_or(1) - 1;
-    let raw_inter = min_pairwise_over_time(routes.len(), horizon, |i, t| {
+    let raw_inter = closest_pair_over_time(routes.len(), horizon, |i, t| {
         raw[i][t.min(raw[i].len() - 1)]
     });
-    let smooth_inter = min_pairwise_over_time(routes.len(), horizon * q, |i, k| {
+    let smooth_inter = closest_pair_over_time(routes.len(), horizon * q, |i, k| {
         smooth[i].at_time(k as f64 / q as f64, q)
     });
     let lengths = |f: fn(&RouteMetrics) -> f64| per_uav.iter().map(f).collect::<Vec<_>>();
-    let summary = |lens: Vec<f64>, clear: &Stats, inter| PathSummary {
+    let summary = |lens: Vec<f64>, clear: &Stats, inter: Option<(f64, f64)>| PathSummary {
         min_obstacle_dist: clear.min,
         avg_obstacle_dist: clear.mean(),
-        inter_uav_min_dist: inter,
+        inter_uav_min_dist: inter.map(|p| p.0),
+        inter_uav_mean_closest_dist: inter.map(|p| p.1),
         avg_path_len: lens.iter().sum::<f64>() / lens.len() as f64,
         max_path_len: lens.iter().copied().fold(f64::NEG_INFINITY, f64::max),
     };
@@ -163,25 +168,29 @@ pub fn episode_path_metrics(
     })
 }
 
-/// `min_{k ≤ last} min_{i<j} ‖at(i, k) − at(j, k)‖`, or `None` with fewer than two UAVs.
-fn min_pairwise_over_time(
+/// With `c_k = min_{i<j} ‖at(i, k) − at(j, k)‖` the closest pair's distance at sample `k`:
+/// `(min_{k ≤ last} c_k, mean_{k ≤ last} c_k)`, or `None` with fewer than two UAVs.
+fn closest_pair_over_time(
     n: usize,
     last: usize,
     at: impl Fn(usize, usize) -> [f64; 3],
-) -> Option<f64> {
+) -> Option<(f64, f64)> {
     (n >= 2).then(|| {
-        let mut best = f64::INFINITY;
+        let (mut min, mut sum) = (f64::INFINITY, 0.0);
         let mut pos = Vec::with_capacity(n);
         for k in 0..=last {
             pos.clear();
             pos.extend((0..n).map(|i| at(i, k)));
+            let mut closest = f64::INFINITY;
             for i in 0..n {
                 for j in i + 1..n {
-                    best = best.min(dist(pos[i], pos[j]));
+                    closest = closest.min(dist(pos[i], pos[j]));
                 }
             }
+            min = min.min(closest);
+            sum += closest;
         }
-        best
+        (min, sum / (last + 1) as f64)
     })
 }
 
@@ -252,6 +261,7 @@ mod tests {
             assert!((s.max_path_len - 6.0).abs() < 1e-9);
             assert!((s.min_obstacle_dist - 2.0).abs() < 1e-9);
             assert!((s.inter_uav_min_dist.unwrap() - 2.0).abs() < 1e-9);
+            assert!((s.inter_uav_mean_closest_dist.unwrap() - 2.0).abs() < 1e-9);
         }
         // Raw clearances per step, x = 1..=7 on y = 1: min(x+1, 9−x, 2) = 2 everywhere.
         assert!((m.raw.avg_obstacle_dist - 2.0).abs() < 1e-12);
@@ -292,6 +302,14 @@ mod tests {
         let m = episode_path_metrics(&g, &[a, b], &opts).unwrap();
         // Step 3: (2,0,0) vs (2,1,0) → 1 — only if UAV 0 holds its target.
         assert_eq!(m.raw.inter_uav_min_dist, Some(1.0));
+        // Closest-pair distances at t = 0..=5: (0,0)-(5,1) √26, (1,0)-(4,1) √10, (2,0)-(3,1)
+        // √2, then UAV 0 holds (2,0): (2,1) → 1, (1,1) → √2, (0,1) → √5.
+        let want = [26f64, 10.0, 2.0, 1.0, 2.0, 5.0]
+            .iter()
+            .map(|v| v.sqrt())
+            .sum::<f64>()
+            / 6.0;
+        assert!((m.raw.inter_uav_mean_closest_dist.unwrap() - want).abs() < 1e-12);
         assert_eq!(m.per_uav[0].arrival_step, 2);
         assert_eq!(m.per_uav[1].arrival_step, 5);
         // Without time alignment the geometric minimum over all point pairs would also be 1;
