@@ -4,8 +4,8 @@
 
 use pgl_env::format::{rle_decode, rle_encode};
 use pgl_env::{
-    astar, bfs_distances, check_transition, generate_map, ChaCha8Rng, Dims, DistanceField, Grid,
-    MapConfig, ObstacleKind, Pos,
+    astar, bfs_distances, check_transition, components, generate_map, place_scenario, ChaCha8Rng,
+    Dims, DistanceField, EnvError, Grid, MapConfig, ObstacleKind, Placement, Pos, ScenarioConfig,
 };
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -158,5 +158,60 @@ proptest! {
         a.sort_by_key(|x| format!("{x:?}"));
         b.sort_by_key(|x| format!("{x:?}"));
         prop_assert_eq!(a, b);
+    }
+
+    #[test]
+    fn placement_meets_its_guarantees_or_says_why(
+        (grid, seed) in world(),
+        n_uavs in 1usize..6,
+        min_dist in 0.0f32..8.0,
+        cross in any::<bool>(),
+    ) {
+        let cfg = ScenarioConfig {
+            n_uavs,
+            min_start_target_dist: min_dist,
+            placement: if cross { Placement::Cross } else { Placement::Uniform },
+            max_attempts: 2000,
+            ..ScenarioConfig::default()
+        };
+        match place_scenario(&grid, &cfg, &mut ChaCha8Rng::seed_from_u64(seed)) {
+            Ok(sc) => {
+                let d = grid.dims();
+                let label = components(&grid);
+                let all: Vec<Pos> = sc.starts.iter().chain(&sc.targets).copied().collect();
+                prop_assert_eq!(all.len(), 2 * n_uavs);
+                for (k, &p) in all.iter().enumerate() {
+                    prop_assert!(grid.is_free(p));
+                    prop_assert!(all[k + 1..].iter().all(|&q| q != p));
+                }
+                for (s, t) in sc.starts.iter().zip(&sc.targets) {
+                    prop_assert!(s.dist(*t) >= min_dist);
+                    prop_assert_eq!(label[d.index(*s)], label[d.index(*t)]);
+                }
+            }
+            Err(e) => prop_assert!(matches!(
+                e,
+                EnvError::TooManyUavs { .. }
+                    | EnvError::ImpossibleDistance { .. }
+                    | EnvError::PlacementFailed { .. }
+            ), "unexpected error {e}"),
+        }
+    }
+}
+
+#[test]
+fn grids_up_to_128_cubed_work() {
+    let world = pgl_env::WorldConfig::cube(128);
+    let inst = pgl_env::make_instance(&world, 1).unwrap();
+    assert_eq!(inst.grid.dims().len(), 128 * 128 * 128);
+    assert!((inst.grid.density() - 0.12).abs() < 1e-6);
+    for (i, p) in inst.ref_paths.iter().enumerate() {
+        assert_eq!(p[0], inst.scenario.starts[i]);
+        assert_eq!(*p.last().unwrap(), inst.scenario.targets[i]);
+    }
+    // Spot-check the distance field against brute force on a few voxels.
+    let d = inst.grid.dims();
+    for i in (0..d.len()).step_by(d.len() / 7) {
+        assert_eq!(inst.distance.at_index(i), brute(&inst.grid, d.pos(i)));
     }
 }
