@@ -61,7 +61,8 @@ pub struct TrainConfig {
     /// Global-norm gradient clip (PyMARL's `grad_norm_clip` 10).
     pub grad_clip: f32,
     /// Soft target update rate per learner update: θ⁻ ← τθ + (1−τ)θ⁻ (the paper says "soft
-    /// updates" without a rate).
+    /// updates" without a rate). 0.005 tracks about as fast as PyMARL's hard copy every 200
+    /// updates; 0.02 made the Q-values of a single-UAV 6³ task diverge (docs/LEARN.md).
     pub tau: f32,
     /// Environments stepped in parallel by the rollout, each with one network call per step for
     /// all agents of all environments.
@@ -111,7 +112,7 @@ impl Default for TrainConfig {
             lr: 5e-4,
             lr_final: 5e-5,
             grad_clip: 10.0,
-            tau: 0.01,
+            tau: 0.005,
             n_envs: 8,
             updates_per_episode: 0.25,
             eval_interval: 200,
