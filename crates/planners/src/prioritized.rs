@@ -254,4 +254,39 @@ mod tests {
         assert_eq!(out.stats.high_level_generated, 4);
         assert!(out.paths.is_none());
     }
+
+    #[test]
+    fn the_order_decides_who_waits() {
+        // Head-on in the corridor with a bay next to UAV 1's start. UAV 0 first: it flies
+        // straight and UAV 1 ducks into the bay. UAV 1 first: UAV 0 has no bay on its side and
+        // cannot get past, so that order fails.
+        let pr = corridor(3);
+        let given = |order: Vec<usize>| PpConfig {
+            order: PriorityOrder::Given(order),
+            restarts: 0,
+            ..PpConfig::default()
+        };
+        let out = plan_prioritized(&pr, &given(vec![0, 1]));
+        assert_eq!(out.paths.unwrap()[0].len() - 1, 4);
+        let out = plan_prioritized(&pr, &given(vec![1, 0]));
+        assert_eq!(out.stats.status, Status::Failed);
+        // Restarts find an order that works, and keeping the best never does worse.
+        let first = plan_prioritized(
+            &pr,
+            &PpConfig {
+                order: PriorityOrder::Given(vec![1, 0]),
+                ..PpConfig::default()
+            },
+        );
+        assert_eq!(first.stats.status, Status::Solved);
+        let best = plan_prioritized(
+            &pr,
+            &PpConfig {
+                keep_best: true,
+                ..PpConfig::default()
+            },
+        );
+        assert!(best.stats.soc.unwrap() <= first.stats.soc.unwrap());
+        assert_eq!(best.stats.high_level_generated, 11);
+    }
 }
