@@ -79,15 +79,29 @@ pub fn expand_run_dirs(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<ReportOutput> {
     spec.validate()?;
     let dirs = expand_run_dirs(runs)?;
-    let loaded = dirs
-        .iter()
-        .map(|d| load_run(d))
-        .collect::<Result<Vec<_>>>()?;
+    // A run that has just started (fewer than two evaluations) is skipped and named, so one
+    // fresh directory does not stop the report of a whole folder.
+    let mut loaded = Vec::new();
+    let mut skipped = Vec::new();
+    for d in &dirs {
+        let run = load_run(d)?;
+        let evals = run.metrics.curve(RETURN_COLUMN)?.len();
+        if evals < 2 {
+            skipped.push(format!("{} ({evals} evaluation(s))", d.display()));
+        } else {
+            loaded.push(run);
+        }
+    }
     let groups = group_runs(&loaded, spec)?;
     let mut o = ReportOutput::default();
     let (t2, t3) = (table2(&groups, spec), table3(&groups, spec));
+    let skipped_note = if skipped.is_empty() {
+        String::new()
+    } else {
+        format!(" Skipped, too short: {}.", skipped.join(", "))
+    };
     o.markdown = format!(
-        "# Learning curves\n\n{} run(s); definitions in docs/REPORT.md.\n\n{}\n{}",
+        "# Learning curves\n\n{} run(s); definitions in docs/REPORT.md.{skipped_note}\n\n{}\n{}",
         loaded.len(),
         t2.to_markdown(),
         t3.to_markdown()

@@ -265,4 +265,16 @@ fn curves_report_on_run_directories() {
     let svg = fs::read_to_string(out.join("reward_20.svg")).unwrap();
     assert!(svg.contains("PGL-QMIX (2 seeds)") && svg.contains("VDN (1 seed)"));
     assert!(expand_run_dirs(&[dir.path().join("nothing")]).is_err());
+
+    // A run that has only its header (training just started) is skipped and named.
+    let fresh = dir.path().join("runs").join("qmix-20-s9");
+    fs::create_dir_all(&fresh).unwrap();
+    fs::write(
+        fresh.join("metrics.csv"),
+        "env_steps,eval_return_mean,eval_success_rate\n",
+    )
+    .unwrap();
+    let o = curves_report(&[dir.path().join("runs")], &CurveSpec::default(), &out).unwrap();
+    assert!(o.markdown.contains("3 run(s)") && o.markdown.contains("Skipped, too short"));
+    assert!(o.markdown.contains("qmix-20-s9 (0 evaluation(s))"));
 }
