@@ -194,4 +194,36 @@ mod tests {
         assert_eq!(h.get(graph.cell(Pos::new(0, 0, 0)).unwrap()), 4);
         assert_eq!(h.get(graph.cell(Pos::new(1, 0, 0)).unwrap()), NONE);
     }
+
+    /// Against the environment's own BFS (`pgl_env::bfs_distances`) on random grids of odd
+    /// shapes: same distances for every voxel, same unreachable set.
+    #[test]
+    fn goal_distances_equal_the_environment_bfs() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..40 {
+            let dims = Dims::new(
+                rng.gen_range(1..13),
+                rng.gen_range(1..9),
+                rng.gen_range(1..9),
+            );
+            let density = [0.0, 0.2, 0.45][case % 3];
+            let blocked = (0..dims.len()).map(|_| rng.gen_bool(density)).collect();
+            let g = Grid::from_blocked(dims, blocked).unwrap();
+            let graph = Graph::new(&g);
+            let free: Vec<usize> = (0..dims.len())
+                .filter(|&i| !g.is_blocked_index(i))
+                .collect();
+            if free.is_empty() {
+                continue;
+            }
+            let target = dims.pos(free[rng.gen_range(0..free.len())]);
+            let h = GoalDistances::new(&graph, graph.cell(target).unwrap());
+            let reference = pgl_env::bfs_distances(&g, target);
+            for (i, &d) in reference.iter().enumerate() {
+                let c = graph.cell(dims.pos(i)).unwrap();
+                assert_eq!(h.get(c), d, "case {case}, voxel {:?}", dims.pos(i));
+            }
+        }
+    }
 }
