@@ -4,14 +4,14 @@
 //!
 //! Layouts (row-major, agents of one environment contiguous): `obs [B, N, obs_dim]`,
 //! `state [B, state_dim]`, `avail [B, N, 7]`, `reward [B]`, `terminated [B]`, `truncated [B]`,
-//! `reward_terms [B, 6]` ([`crate::reward::TERM_NAMES`] order), `final_obs`/`final_state` like
-//! `obs`/`state`.
+//! `reward_terms [B, 6]` ([`crate::reward::TERM_NAMES`] order), `final_obs`/`final_state`/
+//! `final_avail` like `obs`/`state`/`avail`.
 //!
 //! Two modes:
 //! - **train** ([`BatchEnv::new_train`]): an environment whose episode ends in a step is reset
 //!   in the same step; `obs`/`state`/`avail` then show the new episode's first observation and
-//!   `final_obs`/`final_state` hold the last observation of the ended one (valid only where
-//!   `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
+//!   `final_obs`/`final_state`/`final_avail` hold the last observation of the ended one (valid
+//!   only where `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
 //!   instances of the [`TrainStream`] (disjoint from every suite). Each reset draws a random
 //!   pool slot; every `train_pool_refresh_steps` environment steps (summed over the batch), the
 //!   oldest slot is replaced by a fresh instance. The cost of fresh instances (map, distance
@@ -101,6 +101,7 @@ pub struct BatchEnv {
     truncated: Vec<bool>,
     final_obs: Vec<f32>,
     final_state: Vec<f32>,
+    final_avail: Vec<f32>,
     finished: Vec<EpisodeStats>,
 }
 
@@ -159,6 +160,7 @@ impl BatchEnv {
             truncated: vec![false; b],
             final_obs: vec![0.0; b * n * layout.obs_dim],
             final_state: vec![0.0; b * layout.state_dim],
+            final_avail: vec![0.0; b * n * Action::COUNT],
             finished: Vec::new(),
         };
         for k in 0..b {
@@ -261,6 +263,8 @@ impl BatchEnv {
                 let e = &self.envs[k];
                 e.write_obs(&mut self.final_obs[k * n * od..(k + 1) * n * od]);
                 e.write_state(&mut self.final_state[k * sd..(k + 1) * sd]);
+                let na = n * Action::COUNT;
+                e.write_avail(&mut self.final_avail[k * na..(k + 1) * na]);
                 if let Some(pool) = &mut self.pool {
                     let inst = pool.draw();
                     self.envs[k].reset(Some(inst))?;
@@ -317,6 +321,12 @@ impl BatchEnv {
     /// `[B, state_dim]` last state of episodes that ended in the last step.
     pub fn final_state(&self) -> &[f32] {
         &self.final_state
+    }
+
+    /// `[B, N, 7]` available actions at the last observation of episodes that ended in the
+    /// last step (finished UAVs: stay only), for the bootstrap of truncated episodes.
+    pub fn final_avail(&self) -> &[f32] {
+        &self.final_avail
     }
 
     /// Takes the statistics of the episodes finished since the last call.
@@ -383,6 +393,11 @@ mod tests {
         // After the auto-reset the time feature is back to 0 and final_state holds t = 30.
         assert_eq!(b.state()[sd - 1], 0.0);
         assert_eq!(b.final_state()[sd - 1], 1.0);
+        assert_eq!(b.final_avail().len(), 3 * n * 7);
+        assert!(
+            b.final_avail().iter().all(|&a| a == 1.0),
+            "nobody finished, nothing masked"
+        );
         assert!(b.step(&stay[1..]).is_err());
     }
 
