@@ -117,7 +117,25 @@ impl MapConfig {
         if self.box_height_max == 0 {
             return Err(EnvError::config("map.box_height_max", "must be >= 1"));
         }
+        // Buildings never rise above the height cap, so pure urban maps cannot be denser.
+        let cap = self.max_height() as f64 / self.dims.nz as f64;
+        if self.kind == ObstacleKind::Urban && self.density > cap {
+            return Err(EnvError::config(
+                "map.density",
+                format!(
+                    "urban maps hold at most {cap:.3} obstacles (buildings up to {} of {} layers), got {}",
+                    self.max_height(),
+                    self.dims.nz,
+                    self.density
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// The tallest building, in voxels: `round(max_height_frac · nz)`, at least 1.
+    fn max_height(&self) -> usize {
+        ((self.max_height_frac * self.dims.nz as f64).round() as usize).clamp(1, self.dims.nz)
     }
 }
 
@@ -191,7 +209,7 @@ fn footprint(cfg: &MapConfig, rng: &mut ChaCha8Rng) -> ([usize; 2], [usize; 2]) 
 }
 
 fn buildings(b: &mut Builder, cfg: &MapConfig, budget: usize, rng: &mut ChaCha8Rng) {
-    let max_h = ((cfg.max_height_frac * cfg.dims.nz as f64).round() as usize).clamp(1, cfg.dims.nz);
+    let max_h = cfg.max_height();
     let mut attempts = budget.saturating_mul(ATTEMPTS_PER_VOXEL);
     while b.count < budget && attempts > 0 {
         attempts -= 1;
@@ -340,6 +358,16 @@ mod tests {
             ..MapConfig::default()
         };
         assert!(generate_map(&cfg, &mut rng).is_err());
+        // Denser than the building height cap allows.
+        let cfg = MapConfig {
+            kind: ObstacleKind::Urban,
+            density: 0.9,
+            ..MapConfig::default()
+        };
+        assert!(matches!(
+            generate_map(&cfg, &mut rng),
+            Err(EnvError::InvalidConfig { .. })
+        ));
     }
 
     #[test]
