@@ -6,8 +6,9 @@
 //!
 //! Density is the fraction of voxels that are obstacles. Buildings and boxes are added until the
 //! budget `round(density * len)` is reached; the last shape is clipped voxel by voxel so the
-//! realised density equals the target (up to overlaps, which never count twice). A bounded
-//! number of shape attempts guarantees termination.
+//! realised density equals the target (overlaps never count twice). A bounded number of shape
+//! attempts guarantees termination; a budget they cannot fill (near a kind's capacity) is an
+//! error, never a silently sparser map.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -159,6 +160,16 @@ pub fn generate_map(cfg: &MapConfig, rng: &mut ChaCha8Rng) -> Result<Grid, EnvEr
             boxes(&mut b, cfg, budget * 85 / 100, rng);
             clutter(&mut b, budget, rng);
         }
+    }
+    if b.count < budget {
+        // Only reachable near a kind's capacity, where random shapes rarely add new voxels.
+        return Err(EnvError::config(
+            "map.density",
+            format!(
+                "{:?} map reached only {} of {budget} obstacle voxels within the attempt bound",
+                cfg.kind, b.count
+            ),
+        ));
     }
     Ok(Grid::from_blocked(cfg.dims, b.blocked).expect("builder keeps the length"))
 }
