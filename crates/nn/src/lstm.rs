@@ -362,7 +362,9 @@ impl Lstm {
     }
 
     /// Inference step for acting: `(h, c) ← LSTM(x, (h, c))` for `x [B, in]`, `h, c [B, H]`,
-    /// in place. `scratch` is grown once to `[B, 5H]` and reused; nothing else is allocated.
+    /// in place. `scratch` is grown once to `[B, 5H]` and reused. The weights are packed once per
+    /// call (into thread-local buffers, reused) and the rows are split over threads with one
+    /// spawn per call, each thread running both products and the gate kernel for its rows.
     pub fn step(
         &self,
         ps: &ParamStore,
@@ -372,29 +374,55 @@ impl Lstm {
         c: &mut [f32],
         scratch: &mut Vec<f32>,
     ) -> Result<()> {
-        let (hs, g) = (self.hidden, 4 * self.hidden);
-        check_len("Lstm::step x", batch * self.input, x.len())?;
+        let (hs, g, din) = (self.hidden, 4 * self.hidden, self.input);
+        check_len("Lstm::step x", batch * din, x.len())?;
         check_len("Lstm::step h", batch * hs, h.len())?;
         check_len("Lstm::step c", batch * hs, c.len())?;
         grow(scratch, batch * (g + hs));
         let (gates, tanh_c) = scratch.split_at_mut(batch * g);
-        self.input_projection(ps, batch, x, gates);
-        let w_hh = ps.value(self.weight_hh);
-        sgemm(
-            batch,
-            hs,
-            g,
-            1.0,
-            h,
-            Trans::No,
-            w_hh,
-            Trans::Yes,
-            1.0,
-            gates,
-        );
-        lstm_pointwise(hs, &mut gates[..batch * g], c, &mut tanh_c[..batch * hs], h);
+        let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
+        STEP_PACKS.with(|cell| {
+            let mut packs = cell.borrow_mut();
+            let (p_ih, p_hh) = &mut *packs;
+            p_ih.pack(din, g, ps.value(self.weight_ih), Trans::Yes);
+            p_hh.pack(hs, g, ps.value(self.weight_hh), Trans::Yes);
+            let (p_ih, p_hh) = (&*p_ih, &*p_hh);
+            let (gs, tcs, hsh, csh) = (
+                Shared::new(gates),
+                Shared::new(tanh_c),
+                Shared::new(h),
+                Shared::new(c),
+            );
+            for_row_blocks(batch, 64, |b0, b1| {
+                let nb = b1 - b0;
+                // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
+                let (gt, tc, hr, cr) = unsafe {
+                    (
+                        gs.slice(b0 * g, nb * g),
+                        tcs.slice(b0 * hs, nb * hs),
+                        hsh.slice(b0 * hs, nb * hs),
+                        csh.slice(b0 * hs, nb * hs),
+                    )
+                };
+                for row in gt.chunks_exact_mut(g) {
+                    for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
+                        *o = a + b;
+                    }
+                }
+                let xr = &x[b0 * din..b1 * din];
+                sgemm_packed(nb, 1.0, xr, Trans::No, p_ih, 1.0, gt);
+                sgemm_packed(nb, 1.0, hr, Trans::No, p_hh, 1.0, gt);
+                lstm_pointwise(hs, gt, cr, tc, hr);
+            });
+        });
         Ok(())
     }
+}
+
+thread_local! {
+    /// `W_ihᵀ` and `W_hhᵀ` packed by [`Lstm::step`]; kept to reuse the allocation.
+    static STEP_PACKS: std::cell::RefCell<(PackedB, PackedB)> =
+        std::cell::RefCell::new((PackedB::default(), PackedB::default()));
 }
 
 /// `v[b, :] *= mask[b]` for a `[B, width]` buffer.

@@ -209,7 +209,8 @@ fn gru_case(b: usize, h: usize) {
 
 #[test]
 fn inference_steps_equal_training_forward() {
-    for (b, h) in [(4, 7), (19, 32)] {
+    // 130 rows split the inference step over threads (blocks of at least 64 rows).
+    for (b, h) in [(4, 7), (19, 32), (130, 16)] {
         inference_case(b, h);
     }
 }
