@@ -4,9 +4,9 @@
 //!
 //! Dispatch: on CPUs with AVX-512F the crate's own BLIS-style kernel (`gemm_avx512`) runs, split
 //! over row blocks of C on up to [`threads()`] threads for large products, and narrow outputs
-//! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; elsewhere
-//! `matrixmultiply::sgemm` (its AVX-512 or AVX2/FMA kernels, its own threading from
-//! `MATMUL_NUM_THREADS`). Both compute every output
+//! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; products with a
+//! transposed A (weight gradients) and every product on other CPUs use `matrixmultiply::sgemm`
+//! (its AVX-512 or AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute every output
 //! element as one k-ordered sum independent of the thread split, so results are deterministic
 //! for a given machine and thread count. Measurements behind the choice: docs/perf/nn.md.
 
@@ -118,8 +118,11 @@ pub fn sgemm(
         };
         return;
     }
+    // Transposed A (the weight gradients `dYᵀ·X`, k = T·B deep) goes to matrixmultiply: its
+    // packing of such A measured faster than ours (104–126 vs 78–94 GFLOP/s per core,
+    // docs/perf/nn.md).
     #[cfg(target_arch = "x86_64")]
-    if n >= 16 && uses_avx512() {
+    if n >= 16 && ta == Trans::No && uses_avx512() {
         let (rsb, csb) = strides(k, n, tb);
         let bm = avx::Mat {
             ptr: b.as_ptr(),
