@@ -196,13 +196,12 @@ pub fn place_scenario(
         }
         out
     };
-    let (start_pool, target_pool) = match cfg.placement {
-        Placement::Uniform => {
-            let all = pool(0..d.nx);
-            (all.clone(), all)
-        }
-        Placement::Cross => (pool(0..slab), pool(d.nx - slab..d.nx)),
+    // Uniform placement draws starts and targets from the same pool (no copy).
+    let (start_pool, cross_targets) = match cfg.placement {
+        Placement::Uniform => (pool(0..d.nx), None),
+        Placement::Cross => (pool(0..slab), Some(pool(d.nx - slab..d.nx))),
     };
+    let target_pool: &[u32] = cross_targets.as_deref().unwrap_or(&start_pool);
     let free = grid.dims().len() - grid.obstacle_count();
     match cfg.placement {
         Placement::Uniform if free < 2 * n => {

@@ -231,3 +231,15 @@ fn eval_batches_reject_bad_input() {
     assert!(BatchEnv::new_train(&bad, 2, 0).is_err());
     assert!(BatchEnv::new_train(&cfg, 0, 0).is_err());
 }
+
+/// Pins the generator: a change of any of these fingerprints changes every suite, so it must
+/// come with a bump of `SUITE_VERSION` (and new pinned values here).
+#[test]
+fn suite_generation_is_pinned() {
+    assert_eq!(pgl_env::SUITE_VERSION, 1);
+    let fp = |suite: &Suite| pgl_env::fingerprint(&suite.instances().unwrap());
+    assert_eq!(fp(&Suite::new(20, 7, 4)), "605dc7824d8f4f1d");
+    let mut cross = pgl_env::WorldConfig::cube(12);
+    cross.scenario.placement = pgl_env::Placement::Cross;
+    assert_eq!(fp(&Suite::with_world(12, 1, 3, cross)), "44ee943090f34b79");
+}
