@@ -16,10 +16,15 @@
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
 //! | `prior` | 5K | prior entries (see `prior.rs`), only when the prior is enabled | see `prior.rs` |
 //!
+//! The writers ([`Env::write_obs`], [`Env::write_state`], [`Env::write_avail`]) live here, next
+//! to the layout they fill.
+//!
 //! State S_t: per UAV `[pos(3), target(3), rel_target(3), target_dist, arrived, obstacle_dist,
 //! flight/max_steps]` (13 floats, same normalisations), then `t / max_steps`.
 
-use crate::prior::PRIOR_ENTRY;
+use crate::env::{Env, NO_ACTION};
+use crate::grid::Action;
+use crate::prior::{write_prior, PriorInput, PRIOR_ENTRY};
 
 /// Number of floats of the per-UAV part of the state.
 pub const STATE_PER_UAV: usize = 13;
@@ -74,7 +79,7 @@ impl ObsLayout {
         let others = clearance + 6;
         let agent_id = others + OTHER_ENTRY * n_agents.saturating_sub(1);
         let last_action = agent_id + n_agents;
-        let prior = last_action + crate::Action::COUNT;
+        let prior = last_action + Action::COUNT;
         let obs_dim = prior + PRIOR_ENTRY * prior_k;
         Self {
             n_agents,
@@ -92,6 +97,166 @@ impl ObsLayout {
             prior,
             obs_dim,
             state_dim: STATE_PER_UAV * n_agents + 1,
+        }
+    }
+}
+
+impl Env {
+    /// Writes the observations of all agents, `[N, obs_dim]`, into `out`.
+    pub fn write_obs(&self, out: &mut [f32]) {
+        let l = &self.layout;
+        let od = l.obs_dim;
+        let n = self.pos.len();
+        let d = self.inst.dims();
+        let ext = [
+            (d.nx.max(2) - 1) as f32,
+            (d.ny.max(2) - 1) as f32,
+            (d.nz.max(2) - 1) as f32,
+        ];
+        let max_ext = ext[0].max(ext[1]).max(ext[2]);
+        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let r = self.cfg.perception_radius;
+        let r2 = r * r;
+        let rays = r.floor() as i32;
+        let grid = &self.inst.grid;
+        let sc = &self.inst.scenario;
+        for i in 0..n {
+            let o = &mut out[i * od..(i + 1) * od];
+            o.fill(0.0);
+            let p = self.pos[i];
+            let tg = sc.targets[i];
+            let pa = [p.x as f32, p.y as f32, p.z as f32];
+            let ta = [tg.x as f32, tg.y as f32, tg.z as f32];
+            for k in 0..3 {
+                o[l.pos + k] = pa[k] / ext[k];
+                o[l.target + k] = ta[k] / ext[k];
+                o[l.rel_target + k] = (ta[k] - pa[k]) / max_ext;
+            }
+            o[l.target_dist] = p.dist(tg) / diag;
+            o[l.arrived] = f32::from(u8::from(self.arrived[i]));
+            o[l.obstacle_dist] = self.inst.distance.get(p).min(r) / r;
+            // Rays along the six moves on flat indices: `room` voxels remain inside the grid
+            // in that direction, `stride` is the index offset of one move.
+            let base = if d.contains(p) {
+                d.index(p) as isize
+            } else {
+                0
+            };
+            let (x, y, z) = (p.x, p.y, p.z);
+            let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
+            let sxy = (d.nx * d.ny) as isize;
+            let rays6 = [
+                (nx - 1 - x, 1isize),
+                (x, -1),
+                (ny - 1 - y, d.nx as isize),
+                (y, -(d.nx as isize)),
+                (nz - 1 - z, sxy),
+                (z, -sxy),
+            ];
+            // A UAV that just left the grid (terminal collision) sees no free voxel at all.
+            let inside = d.contains(p);
+            for (k, (room, stride)) in rays6.into_iter().enumerate() {
+                if !inside {
+                    break;
+                }
+                let mut c = 0;
+                let mut i = base;
+                while c < rays.min(room) {
+                    i += stride;
+                    if grid.is_blocked_index(i as usize) {
+                        break;
+                    }
+                    c += 1;
+                }
+                o[l.clearance + k] = c as f32 / rays as f32;
+            }
+            let mut slot = 0;
+            for j in 0..n {
+                if j == i {
+                    continue;
+                }
+                let q = self.pos[j];
+                let d2 = p.dist2(q) as f32;
+                if d2 <= r2 {
+                    let e =
+                        &mut o[l.others + slot * OTHER_ENTRY..l.others + (slot + 1) * OTHER_ENTRY];
+                    e[0] = 1.0;
+                    e[1] = (q.x - p.x) as f32 / r;
+                    e[2] = (q.y - p.y) as f32 / r;
+                    e[3] = (q.z - p.z) as f32 / r;
+                    e[4] = d2.sqrt() / r;
+                }
+                slot += 1;
+            }
+            o[l.agent_id + i] = 1.0;
+            if self.last_action[i] != NO_ACTION {
+                o[l.last_action + self.last_action[i] as usize] = 1.0;
+            }
+            if l.prior_k > 0 {
+                let inp = PriorInput {
+                    path: &self.inst.ref_paths[i],
+                    pos: p,
+                    target: tg,
+                    uavs: &self.pos,
+                    me: i,
+                    distance: &self.inst.distance,
+                    r_o: r,
+                };
+                write_prior(&inp, &mut o[l.prior..]);
+            }
+        }
+    }
+
+    /// Writes the global state `[state_dim]` into `out`.
+    pub fn write_state(&self, out: &mut [f32]) {
+        let d = self.inst.dims();
+        let ext = [
+            (d.nx.max(2) - 1) as f32,
+            (d.ny.max(2) - 1) as f32,
+            (d.nz.max(2) - 1) as f32,
+        ];
+        let max_ext = ext[0].max(ext[1]).max(ext[2]);
+        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let r = self.cfg.perception_radius;
+        let steps = self.cfg.max_steps as f32;
+        let sc = &self.inst.scenario;
+        for (i, &p) in self.pos.iter().enumerate() {
+            let s = &mut out[i * STATE_PER_UAV..(i + 1) * STATE_PER_UAV];
+            let tg = sc.targets[i];
+            let pa = [p.x as f32, p.y as f32, p.z as f32];
+            let ta = [tg.x as f32, tg.y as f32, tg.z as f32];
+            for k in 0..3 {
+                s[k] = pa[k] / ext[k];
+                s[3 + k] = ta[k] / ext[k];
+                s[6 + k] = (ta[k] - pa[k]) / max_ext;
+            }
+            s[9] = p.dist(tg) / diag;
+            s[10] = f32::from(u8::from(self.arrived[i]));
+            s[11] = self.inst.distance.get(p).min(r) / r;
+            s[12] = self.flight[i] / steps;
+        }
+        out[self.layout.state_dim - 1] = self.t as f32 / steps;
+    }
+
+    /// Writes the available actions `[N, 7]` (1.0 / 0.0) into `out`: a finished UAV can only
+    /// stay; with `mask_blocked_moves`, moves into obstacles or off the grid are masked.
+    pub fn write_avail(&self, out: &mut [f32]) {
+        let na = Action::COUNT;
+        for (i, &p) in self.pos.iter().enumerate() {
+            let a = &mut out[i * na..(i + 1) * na];
+            if self.arrived[i] {
+                a.fill(0.0);
+                a[Action::Stay.index()] = 1.0;
+                continue;
+            }
+            a.fill(1.0);
+            if self.cfg.mask_blocked_moves {
+                for m in Action::MOVES {
+                    if !self.inst.grid.is_free(p.step(m)) {
+                        a[m.index()] = 0.0;
+                    }
+                }
+            }
         }
     }
 }
