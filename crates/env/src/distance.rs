@@ -21,9 +21,6 @@ pub struct DistanceField {
     dist: Vec<f32>,
 }
 
-/// A squared distance standing for "no obstacle on this line" (exact integers stay far below).
-const FAR: f32 = 1e12;
-
 impl DistanceField {
     /// The field with the grid boundary counted as obstacle (see the module doc).
     pub fn new(grid: &Grid) -> Self {
@@ -38,7 +35,8 @@ impl DistanceField {
     fn build(grid: &Grid, boundary: bool) -> Self {
         let dims = grid.dims();
         let (nx, ny, nz) = (dims.nx, dims.ny, dims.nz);
-        let mut sq = vec![FAR; dims.len()];
+        // Squared distances as exact integers; FAR_I = no obstacle on the lines seen so far.
+        let mut sq = vec![FAR_I; dims.len()];
         // Pass 1 (x, contiguous rows): the occupancy is binary, so the 1D squared distance is
         // the square of the distance to the nearest obstacle in the row, found by two scans.
         let blocked = grid.blocked();
@@ -53,9 +51,9 @@ impl DistanceField {
                     last = Some(x);
                 }
                 let dl = match last {
-                    Some(l) => (x - l) as f32,
-                    None if boundary => (x + 1) as f32,
-                    None => f32::INFINITY,
+                    Some(l) => (x - l) as i64,
+                    None if boundary => (x + 1) as i64,
+                    None => FAR_I,
                 };
                 out[x] = dl;
             }
@@ -65,12 +63,12 @@ impl DistanceField {
                     next = Some(x);
                 }
                 let dr = match next {
-                    Some(r) => (r - x) as f32,
-                    None if boundary => (nx - x) as f32,
-                    None => f32::INFINITY,
+                    Some(r) => (r - x) as i64,
+                    None if boundary => (nx - x) as i64,
+                    None => FAR_I,
                 };
                 let d = out[x].min(dr);
-                out[x] = if d.is_finite() { d * d } else { FAR };
+                out[x] = if d < FAR_I { d * d } else { FAR_I };
             }
         }
         // Passes 2 and 3 (y, then z): Felzenszwalb–Huttenlocher on gathered lines.
@@ -87,7 +85,13 @@ impl DistanceField {
         }
         let dist = sq
             .into_iter()
-            .map(|d| if d >= FAR { f32::INFINITY } else { d.sqrt() })
+            .map(|d| {
+                if d >= FAR_I {
+                    f32::INFINITY
+                } else {
+                    (d as f32).sqrt()
+                }
+            })
             .collect();
         Self { dims, dist }
     }
@@ -145,7 +149,7 @@ impl Scratch {
 
     /// Transforms one line of `n` samples `sq[start + k * stride]` in place. With `boundary`,
     /// two virtual obstacle samples (value 0) sit at positions `-1` and `n`.
-    fn line(&mut self, sq: &mut [f32], start: usize, stride: usize, n: usize, boundary: bool) {
+    fn line(&mut self, sq: &mut [i64], start: usize, stride: usize, n: usize, boundary: bool) {
         let off = usize::from(boundary);
         let m = n + 2 * off;
         if boundary {
@@ -155,19 +159,15 @@ impl Scratch {
         let mut any = boundary;
         for k in 0..n {
             let v = sq[start + k * stride];
-            self.f[k + off] = if v < FAR {
-                any = true;
-                v as i64
-            } else {
-                FAR_I
-            };
+            any |= v < FAR_I;
+            self.f[k + off] = v;
         }
         if !any {
             return; // nothing finite on this line: it stays FAR
         }
         self.envelope(m);
         for k in 0..n {
-            sq[start + k * stride] = self.d[k + off] as f32;
+            sq[start + k * stride] = self.d[k + off];
         }
     }
 
