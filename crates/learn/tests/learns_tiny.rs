@@ -1,0 +1,96 @@
+//! End to end: PGL-QMIX trained from scratch on a 6³ world (default obstacle mix, one UAV, 30
+//! steps) must end with a greedy success rate on the held-out evaluation suite far above a
+//! uniformly random policy's on the same suite. (With two UAVs the same budget does not learn
+//! yet; see docs/LEARN.md, "Known limits".) The whole pipeline runs: training-map stream, rollout, replay, learner, batched
+//! evaluation, run directory, checkpoints, and `evaluate_checkpoint` on the best weights.
+
+use std::sync::atomic::AtomicBool;
+
+use pgl_env::{BatchEnv, Outcome};
+use pgl_learn::evaluate::{evaluate_checkpoint, Evaluator};
+use pgl_learn::rundir::read_metrics;
+use pgl_learn::trainer::Trainer;
+use pgl_learn::TrainConfig;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const TINY: &str = r#"
+grid = 6
+seed = 3
+total_steps = 12_000
+buffer_episodes = 2_000
+batch_episodes = 32
+epsilon_anneal_steps = 8_000
+updates_per_episode = 2.0
+lr_final = 5e-4
+eval_interval = 2_000
+eval_count = 64
+lstm_hidden = 64
+fc_hidden = 64
+checkpoint_interval = 6_000
+
+[env]
+max_steps = 30
+
+[env.world.scenario]
+n_uavs = 1
+min_start_target_dist = 3.0
+"#;
+
+/// Success rate of uniformly random actions on the run's evaluation suite.
+fn random_success(cfg: &TrainConfig) -> f64 {
+    let env_cfg = cfg.env_config();
+    let suite = Evaluator::suite_for(&env_cfg, cfg.grid, cfg.eval_seed, cfg.eval_count);
+    let mut env = BatchEnv::new_eval(&env_cfg, suite.instances().unwrap()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut actions = vec![0u8; env.n_envs() * env.n_agents()];
+    while !env.all_done() {
+        actions.iter_mut().for_each(|a| *a = rng.gen_range(0..7));
+        env.step(&actions).unwrap();
+    }
+    let stats = env.drain_episodes();
+    stats
+        .iter()
+        .filter(|s| s.outcome == Outcome::Success)
+        .count() as f64
+        / stats.len() as f64
+}
+
+#[test]
+fn pgl_qmix_learns_a_tiny_world() {
+    let cfg = TrainConfig::from_toml_str(TINY, "tiny").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("run");
+    let mut trainer = Trainer::create(&cfg, &root).unwrap();
+    let summary = trainer.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    assert!(summary.finished);
+    let rows = read_metrics(&root).unwrap();
+    assert_eq!(rows.len(), (cfg.total_steps / cfg.eval_interval) as usize);
+    let random = random_success(&cfg);
+    let best = summary.best_eval.clone().unwrap();
+    let last = summary.last_eval.clone().unwrap();
+    eprintln!(
+        "random {random:.3} | last {:.3} | best {:.3} at {} | wall {:.1}s (rollout {:.1}, update {:.1}, eval {:.1})",
+        last.eval_success_rate, best.eval_success_rate, best.env_steps, summary.wall_s,
+        summary.time_rollout_s, summary.time_update_s, summary.time_eval_s
+    );
+    for r in &rows {
+        eprintln!("{}", r.to_csv());
+    }
+    // The learned greedy policy must beat random by a wide margin, at the end of training.
+    assert!(
+        last.eval_success_rate >= (random + 0.25).max(0.3),
+        "final greedy success {:.3} vs random {random:.3}",
+        last.eval_success_rate
+    );
+    // The best checkpoint re-evaluates to the success rate recorded for it.
+    let (r, file) = evaluate_checkpoint(&root, None).unwrap();
+    assert_eq!(file.episodes.len(), cfg.eval_count);
+    // (metrics.csv keeps 5 decimals, so compare to that precision.)
+    assert!(
+        (r.success_rate - best.eval_success_rate).abs() < 1e-4,
+        "re-evaluated {} vs recorded {}",
+        r.success_rate,
+        best.eval_success_rate
+    );
+}
