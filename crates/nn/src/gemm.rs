@@ -6,9 +6,10 @@
 //! over row blocks of C on up to [`threads()`] threads for large products, and narrow outputs
 //! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; products with a
 //! transposed A (weight gradients) and every product on other CPUs use `matrixmultiply::sgemm`
-//! (its AVX-512 or AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute every output
-//! element as one k-ordered sum independent of the thread split, so results are deterministic
-//! for a given machine and thread count. Measurements behind the choice: docs/perf/nn.md.
+//! (its AVX-512 or AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute
+//! every output element as one k-ordered sum and split work only over output blocks, so results
+//! are deterministic on a given machine; for our kernels they are also the same for every
+//! [`threads()`] value (tests/determinism.rs). Measurements behind the choice: docs/perf/nn.md.
 
 use std::cell::RefCell;
 use std::sync::OnceLock;

@@ -14,7 +14,7 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use crate::error::{check_len, Result};
+use crate::error::{check_len, NnError, Result};
 use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
 use crate::linear::add_column_sums;
@@ -149,6 +149,11 @@ impl Gru {
     ) -> Result<()> {
         let (h, g) = (self.hidden, 3 * self.hidden);
         let (bh, n) = (batch * h, t_len * batch);
+        if t_len == 0 {
+            return Err(NnError::InvalidArgument(
+                "Gru::forward_seq with T = 0".to_string(),
+            ));
+        }
         check_len("Gru::forward_seq x", n * self.input, x.len())?;
         if let Some(h0) = h0 {
             check_len("Gru::forward_seq h0", bh, h0.len())?;

@@ -9,15 +9,17 @@
 //! ```
 //!
 //! Speed: the input projection of all T steps is one GEMM `[T·B, in] × [in, 4H]`; only the
-//! recurrent product `[B, H] × [H, 4H]` runs per step, followed by one fused pointwise kernel;
-//! backward batches the weight gradients over all steps into two GEMMs. A `state_mask [T, B]`
+//! recurrent product `[B, H] × [H, 4H]` (with `W_hh` packed once per sequence) runs per step,
+//! followed by one fused AVX-512 gate kernel, and the T-step loop runs on blocks of batch rows in
+//! parallel; backward batches `dW_ih`, `dW_hh` and `dx` over all steps. A `state_mask [T, B]`
 //! multiplies the state entering each step (0 resets an episode that ended, 1 carries), which also
 //! cuts the gradient there; a given initial state plus no initial-state gradient is truncated
-//! BPTT. [`Lstm::step`] is the allocation-free inference path that carries `(h, c)` for acting.
+//! BPTT. [`Lstm::step`] is the inference path that carries `(h, c)` for acting (no buffer
+//! allocation after the first call).
 
 use rand_chacha::ChaCha8Rng;
 
-use crate::error::{check_len, Result};
+use crate::error::{check_len, NnError, Result};
 use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
 use crate::linear::add_column_sums;
@@ -149,6 +151,11 @@ impl Lstm {
     ) -> Result<()> {
         let (h, g) = (self.hidden, 4 * self.hidden);
         let bh = batch * h;
+        if t_len == 0 {
+            return Err(NnError::InvalidArgument(
+                "Lstm::forward_seq with T = 0".to_string(),
+            ));
+        }
         check_len("Lstm::forward_seq x", t_len * batch * self.input, x.len())?;
         if let Some((h0, c0)) = init {
             check_len("Lstm::forward_seq h0", bh, h0.len())?;
