@@ -83,3 +83,52 @@ pub fn run(args: DebugArgs) -> anyhow::Result<()> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        debug: DebugArgs,
+    }
+
+    #[test]
+    fn dump_update_writes_three_files_and_rejects_empty_batches() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("dump");
+        let args = [
+            "x",
+            "dump-update",
+            "--out",
+            out.to_str().unwrap(),
+            "--batch",
+            "2",
+            "--steps",
+            "3",
+            "--hidden",
+            "8",
+            "--obs",
+            "5",
+        ];
+        run(Cli::parse_from(args).debug).unwrap();
+        for f in [
+            "weights.safetensors",
+            "batch.safetensors",
+            "result.safetensors",
+        ] {
+            assert!(out.join(f).is_file(), "{f} missing");
+        }
+        let bad = [
+            "x",
+            "dump-update",
+            "--out",
+            out.to_str().unwrap(),
+            "--batch",
+            "0",
+        ];
+        assert!(run(Cli::parse_from(bad).debug).is_err());
+    }
+}
