@@ -180,7 +180,7 @@ pub fn save_checkpoint(path: &Path, ps: &ParamStore, adam: Option<&Adam>) -> Res
             ));
         }
         for id in ps.ids() {
-            let r = offset_range(ps, id);
+            let r = ps.range(id);
             tensors.push(NamedTensor::f32(
                 format!("optim.exp_avg.{}", ps.name(id)),
                 ps.shape(id),
@@ -195,16 +195,6 @@ pub fn save_checkpoint(path: &Path, ps: &ParamStore, adam: Option<&Adam>) -> Res
         tensors.push(NamedTensor::i64("optim.step", &[], vec![adam.step as i64]));
     }
     write_safetensors(path, &tensors, None)
-}
-
-fn offset_range(ps: &ParamStore, id: crate::params::ParamId) -> std::ops::Range<usize> {
-    // Offsets are the running sum of lengths in registration order.
-    let start: usize = ps
-        .ids()
-        .take_while(|&i| i != id)
-        .map(|i| ps.value(i).len())
-        .sum();
-    start..start + ps.value(id).len()
 }
 
 fn find<'a>(tensors: &'a [NamedTensor], name: &str, shape: &[usize]) -> Result<&'a [f32]> {
@@ -245,7 +235,7 @@ pub fn load_checkpoint(path: &Path, ps: &mut ParamStore, adam: Option<&mut Adam>
             ));
         }
         for id in ps.ids() {
-            let r = offset_range(ps, id);
+            let r = ps.range(id);
             let m = find(
                 &tensors,
                 &format!("optim.exp_avg.{}", ps.name(id)),

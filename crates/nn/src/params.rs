@@ -132,7 +132,9 @@ impl ParamStore {
         &self.entries[id.0].shape
     }
 
-    fn range(&self, id: ParamId) -> std::ops::Range<usize> {
+    /// Where the parameter lies in the flat [`ParamStore::values`] / [`ParamStore::grads`]
+    /// buffers (and in any per-scalar state of the same layout, such as Adam's moments).
+    pub fn range(&self, id: ParamId) -> std::ops::Range<usize> {
         let e = &self.entries[id.0];
         e.offset..e.offset + e.len
     }
