@@ -33,9 +33,21 @@ enum Command {
     Debug(cmd::debug::DebugArgs),
 }
 
-fn main() -> anyhow::Result<()> {
+/// Errors print as one line per cause (`error: …: …`), never as a backtrace: bad input is the
+/// user's to fix, and the message names what is wrong.
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    match dispatch(cli.command) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Suite(a) => cmd::suite::run(a),
         Command::Plan(a) => cmd::plan::run(a),
         Command::Validate(a) => cmd::validate::run(a),
