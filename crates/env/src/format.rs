@@ -7,7 +7,6 @@
 //! alternates run lengths of free and obstacle voxels, starting with free (possibly 0), and
 //! sums to `nx·ny·nz`.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::de::DeserializeOwned;
@@ -90,7 +89,7 @@ pub fn rle_decode(dims: Dims, runs: &[u32]) -> Result<Grid, EnvError> {
         if blocked.len() + r as usize > dims.len() {
             break;
         }
-        blocked.extend(std::iter::repeat(current).take(r as usize));
+        blocked.extend(std::iter::repeat_n(current, r as usize));
         current = !current;
     }
     let total: u64 = runs.iter().map(|&r| r as u64).sum();
@@ -359,25 +358,11 @@ impl std::fmt::Display for SuiteSummary {
 /// Serialises `value` to `path` via a temporary file in the same directory and a rename, so
 /// readers never see a half-written file.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), EnvError> {
-    let io = |source| EnvError::Io {
+    let bytes = serde_json::to_vec(value)?;
+    crate::atomic::write_atomic(path, &bytes).map_err(|source| EnvError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let bytes = serde_json::to_vec(value)?;
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(&bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io)
+    })
 }
 
 /// Reads and parses a JSON file.

@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod astar;
+pub mod atomic;
 pub mod batch;
 pub mod config;
 pub mod distance;
@@ -28,6 +29,7 @@ pub mod trajectory;
 pub mod world;
 
 pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
+pub use atomic::write_atomic;
 pub use batch::BatchEnv;
 pub use config::{EnvConfig, PriorConfig, RewardConfig};
 pub use distance::DistanceField;

@@ -104,7 +104,7 @@ pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
             continue;
         }
         let d2 = path[j].dist2(p);
-        if best.map_or(true, |(_, b)| d2 <= b) {
+        if best.is_none_or(|(_, b)| d2 <= b) {
             best = Some((j, d2));
         }
         j += 1;

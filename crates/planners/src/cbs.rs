@@ -224,7 +224,7 @@ impl<'p> Cbs<'p> {
                 (true, false) | (false, true) => Cardinality::SemiCardinal,
                 (false, false) => Cardinality::NonCardinal,
             };
-            if best.map_or(true, |(b, _)| class < b) {
+            if best.is_none_or(|(b, _)| class < b) {
                 best = Some((class, c));
                 if class == Cardinality::Cardinal {
                     break;

@@ -84,10 +84,9 @@ impl Constraints {
     pub fn vertex_ok(&self, cell: Cell, t: u32) -> bool {
         if t > self.horizon {
             // Only permanent blocks can still apply.
-            return self.blocked_from.get(&cell).map_or(true, |&b| t < b);
+            return self.blocked_from.get(&cell).is_none_or(|&b| t < b);
         }
-        !self.vertex.contains(&key(cell, t))
-            && self.blocked_from.get(&cell).map_or(true, |&b| t < b)
+        !self.vertex.contains(&key(cell, t)) && self.blocked_from.get(&cell).is_none_or(|&b| t < b)
     }
 
     /// Whether the UAV may move `from → to` between `t` and `t + 1`.

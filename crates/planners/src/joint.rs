@@ -111,7 +111,7 @@ pub fn joint_optimal(problem: &Problem, max_states: usize) -> JointResult {
             }
             // A complete legal joint move.
             let g2 = g + unfinished;
-            let improves = best.get(&next).map_or(true, |&o| g2 < states[o].2);
+            let improves = best.get(&next).is_none_or(|&o| g2 < states[o].2);
             if improves {
                 if states.len() >= max_states {
                     return JointResult::TooLarge;

@@ -139,7 +139,7 @@ pub fn plan_prioritized(problem: &Problem, cfg: &PpConfig) -> PlanOutcome {
         tried += 1;
         if let Some(paths) = planner.plan_order(problem, &order) {
             let (soc, _) = soc_makespan(&paths);
-            if best.as_ref().map_or(true, |(b, _)| soc < *b) {
+            if best.as_ref().is_none_or(|(b, _)| soc < *b) {
                 best = Some((soc, paths));
             }
             if !cfg.keep_best || soc == problem.soc_lb() {

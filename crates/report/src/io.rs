@@ -3,38 +3,14 @@
 //! target, so a reader never sees a half-written table (ARCHITECTURE.md, shared conventions).
 
 use std::fs;
-use std::io::Write;
 use std::path::Path;
 
 use crate::error::{ReportError, Result};
 
-/// Writes `bytes` to `path` atomically (temp file in the same directory, then rename).
-/// Creates the parent directory when missing.
+/// Writes `bytes` to `path` atomically (temp file in the same directory, then rename; see
+/// [`pgl_env::write_atomic`]). Creates the parent directory when missing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, e))?;
-    let name = path
-        .file_name()
-        .ok_or_else(|| ReportError::Mismatch(format!("{}: not a file path", path.display())))?;
-    // The pid keeps two concurrent writers of the same file from sharing a temp file.
-    let tmp = dir.join(format!(
-        ".{}.tmp.{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let write = || -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        ReportError::io(path, e)
-    })
+    pgl_env::write_atomic(path, bytes).map_err(|e| ReportError::io(path, e))
 }
 
 /// Reads a whole file to a string, with the path in the error.

@@ -339,8 +339,7 @@ mod tests {
         // UAV 1 first waits 3 steps at x = 6, so x₁(t) = 9 − t after that and they pass at
         // t = 4.5, between steps: the raw routes are √2 apart at t = 4 and t = 5, the smoothed
         // ones (sampled every 1/8 step) come closer, down to about 1 at t = 4.5.
-        let late: Vec<Pos> = std::iter::repeat(b[0])
-            .take(3)
+        let late: Vec<Pos> = std::iter::repeat_n(b[0], 3)
             .chain(b.iter().copied())
             .collect();
         let m2 = episode_path_metrics(&g, &[a, late], &opts).unwrap();

@@ -38,8 +38,7 @@ fn astar_file(
                 .ref_paths
                 .iter()
                 .map(|p| {
-                    std::iter::repeat(p[0])
-                        .take(wait)
+                    std::iter::repeat_n(p[0], wait)
                         .chain(p.iter().copied())
                         .map(|q| q.to_array())
                         .collect()
