@@ -42,7 +42,7 @@ impl EpisodeBuilder {
         self.obs.extend_from_slice(obs);
         self.state.extend_from_slice(state);
         self.avail
-            .extend(std::iter::repeat(1u8).take(n_agents * N_ACTIONS));
+            .extend(std::iter::repeat_n(1u8, n_agents * N_ACTIONS));
         let b = std::mem::take(self);
         Episode {
             len: b.reward.len(),
@@ -196,7 +196,7 @@ impl Rollout {
     /// replay buffer and are dropped. The acting state is restored separately.
     pub fn replay_log(&mut self, log: &[u8]) -> Result<(), LearnError> {
         let rows = self.actions.len();
-        if log.len() % rows != 0 {
+        if !log.len().is_multiple_of(rows) {
             return Err(LearnError::Checkpoint(format!(
                 "action log of {} bytes is not a multiple of {rows} agent rows",
                 log.len()
@@ -249,7 +249,7 @@ pub fn select_actions(
 pub fn greedy(q: &[f32], avail: &[f32]) -> usize {
     let mut best = None;
     for k in 0..N_ACTIONS {
-        if avail[k] > 0.5 && best.map_or(true, |b: usize| q[k] > q[b]) {
+        if avail[k] > 0.5 && best.is_none_or(|b: usize| q[k] > q[b]) {
             best = Some(k);
         }
     }

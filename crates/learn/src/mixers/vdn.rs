@@ -52,7 +52,7 @@ impl Mixer for VdnMixer {
         }
         let dq = dq_tot
             .iter()
-            .flat_map(|&d| std::iter::repeat(d).take(self.n))
+            .flat_map(|&d| std::iter::repeat_n(d, self.n))
             .collect();
         Ok(MixGrad { dq, dhidden: None })
     }
