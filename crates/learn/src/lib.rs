@@ -1,8 +1,20 @@
 //! `pgl-learn`: the learners of pgl-qmix. It sits after the environment in the data flow
-//! world → env → **rollout → replay → learner → evaluation** → report: a typed training
-//! configuration with the paper's Table 1 defaults ([`config`]), the family of value-decomposition
-//! methods as one enum ([`algo`]), the episode replay buffer ([`replay`]), and the run directory
-//! with its metrics and summary ([`rundir`]).
+//! world → env → **rollout → replay → learner → evaluation** → report.
+//!
+//! - [`config`]: `TrainConfig`, every hyperparameter once, Table 1 defaults, TOML overrides.
+//! - [`algo`]: PGL-QMIX, No-Prior, No-iLSTM, No-sLSTM, QMIX, VDN as one enum; `Algo::spec` is
+//!   the one place that wires a variant to its agent body, mixer and prior switch.
+//! - [`agent`], [`ff`]: the shared agent network (LSTM / FC / GRU bodies), stepping for acting and
+//!   sequence forward/backward for learning.
+//! - [`mixers`]: VDN, QMIX, the mixing LSTM and its FC ablation behind the `Mixer` trait.
+//! - [`q_learner`]: the one Q-learner (double-Q TD on padded episode batches, Adam, clipping,
+//!   soft target updates).
+//! - [`replay`], [`rollout`], [`evaluate`]: episode replay, batched ε-greedy collection, batched
+//!   greedy evaluation on a fixed suite.
+//! - [`trainer`], [`rundir`], [`checkpoint`]: the training loop, run directories
+//!   (config, metrics.csv, summary) and exact-resume checkpoints.
+//!
+//! Formats and measured results: docs/LEARN.md.
 
 pub mod agent;
 pub mod algo;
