@@ -124,19 +124,10 @@ pub struct Summary {
     pub time_eval_s: f64,
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same directory, then a rename.
+/// Writes `bytes` to `path` atomically (temp file in the same directory, then rename; see
+/// [`pgl_env::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let mut f = File::create(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| LearnError::io(&tmp, e))?;
-    f.sync_all().map_err(|e| LearnError::io(&tmp, e))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+    pgl_env::write_atomic(path, bytes).map_err(|e| LearnError::io(path, e))
 }
 
 /// The commit of the working tree the binary runs in, when git is there to say.
