@@ -61,11 +61,13 @@ impl Activation {
         check_len("Activation::backward y", grad.len(), y.len())?;
         match self {
             Activation::Identity => {}
+            // Selects with an unconditional store instead of `if x <= 0 { *g = 0 }`: the
+            // compiler vectorises them, and the signs of real pre-activations are random, so the
+            // branchy form mispredicted about every other element (≈14 ms vs ≈1 ms for 26112×128
+            // values, docs/perf/nn.md). Same results element for element, NaN included.
             Activation::Relu => {
                 for (g, &x) in grad.iter_mut().zip(x) {
-                    if x <= 0.0 {
-                        *g = 0.0;
-                    }
+                    *g = if x <= 0.0 { 0.0 } else { *g };
                 }
             }
             Activation::Tanh => {
@@ -96,9 +98,7 @@ impl Activation {
             }
             Activation::Elu { alpha } => {
                 for ((g, &x), &y) in grad.iter_mut().zip(x).zip(y) {
-                    if x <= 0.0 {
-                        *g *= y + alpha;
-                    }
+                    *g = if x <= 0.0 { *g * (y + alpha) } else { *g };
                 }
             }
         }
@@ -123,5 +123,24 @@ mod tests {
         Activation::Softplus.forward(&x, &mut y).unwrap();
         assert!((y[2] - (1.0 + 2.0f32.exp()).ln()).abs() < 1e-6);
         assert!(Activation::Relu.forward(&x, &mut [0.0; 2]).is_err());
+    }
+
+    #[test]
+    fn relu_and_elu_backward_gate_exactly_where_the_input_is_not_positive() {
+        let x = [-2.0f32, -0.0, 0.0, 1e-30, 3.0, f32::NAN];
+        let mut y = [0.0; 6];
+        let mut g = [1.5f32; 6];
+        Activation::Relu.backward(&x, &x, &mut g).unwrap();
+        // x <= 0 (both zeros included) blocks the gradient; a NaN input passes it, as before.
+        assert_eq!(&g[..5], &[0.0, 0.0, 0.0, 1.5, 1.5]);
+        assert_eq!(g[5], 1.5);
+        let elu = Activation::Elu { alpha: 0.5 };
+        elu.forward(&x, &mut y).unwrap();
+        let mut g = [2.0f32; 6];
+        elu.backward(&x, &y, &mut g).unwrap();
+        for k in 0..5 {
+            let want = if x[k] <= 0.0 { 2.0 * (y[k] + 0.5) } else { 2.0 };
+            assert_eq!(g[k], want, "elu x = {}", x[k]);
+        }
     }
 }
