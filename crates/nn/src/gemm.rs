@@ -4,7 +4,9 @@
 //!
 //! Dispatch: on CPUs with AVX-512F the crate's own BLIS-style kernel (`gemm_avx512`) runs, split
 //! over row blocks of C on up to [`threads()`] threads for large products, and narrow outputs
-//! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; products with a
+//! `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised dot products; the weight
+//! gradients of such narrow layers (`Aᵀ·B` with m < 16) run single-threaded in one streaming
+//! pass on every CPU; other products with a
 //! transposed A (weight gradients) and every product on other CPUs use `matrixmultiply::sgemm`
 //! (its AVX-512 or AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`). Both compute
 //! every output element as one k-ordered sum and split work only over output blocks, so results
@@ -119,6 +121,14 @@ pub fn sgemm(
         };
         return;
     }
+    // Weight gradients of narrow layers (`dYᵀ·X` with fewer than 16 outputs: Q heads, mixer
+    // weights) are a few MFLOP over a very deep k; matrixmultiply's pool splits them over both
+    // cores anyway and, with another process on the second core, waited 30–210 ms for a 1–9 ms
+    // product (docs/perf/nn.md). One thread, no pool.
+    if m < 16 && ta == Trans::Yes && tb == Trans::No {
+        narrow_atb(m, k, n, alpha, a, b, beta, c);
+        return;
+    }
     // Transposed A (the weight gradients `dYᵀ·X`, k = T·B deep) goes to matrixmultiply: its
     // packing of such A measured faster than ours (104–126 vs 78–94 GFLOP/s per core,
     // docs/perf/nn.md).
@@ -145,6 +155,62 @@ pub fn sgemm(
     mm_sgemm(m, k, n, alpha, a, ta, b, tb, beta, c);
 }
 
+/// `C[m, n] = α·Aᵀ·B + β·C` for `A` stored `[k, m]` with small `m` and `B` stored `[k, n]`:
+/// the `m` output rows stay in an L1-sized accumulator while A and B stream through once. Every
+/// element is one k-ordered sum (no FMA contraction), so the AVX-512 and plain builds of the
+/// loop give the same bits.
+#[allow(clippy::too_many_arguments)]
+fn narrow_atb(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: &[f32],
+    b: &[f32],
+    beta: f32,
+    c: &mut [f32],
+) {
+    NARROW_ACC.with(|acc| {
+        let mut acc = acc.borrow_mut();
+        acc.clear();
+        acc.resize(m * n, 0.0);
+        #[cfg(target_arch = "x86_64")]
+        if crate::kernels::has_avx512() {
+            // SAFETY: AVX-512F detected at run time; the body is safe Rust.
+            unsafe { narrow_atb_avx512(m, k, n, a, b, &mut acc) };
+        } else {
+            narrow_atb_body(m, k, n, a, b, &mut acc);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        narrow_atb_body(m, k, n, a, b, &mut acc);
+        for (cv, &s) in c[..m * n].iter_mut().zip(acc.iter()) {
+            *cv = if beta == 0.0 {
+                alpha * s
+            } else {
+                alpha * s + beta * *cv
+            };
+        }
+    });
+}
+
+/// [`narrow_atb_body`] compiled with AVX-512 enabled (the compiler vectorises the row update).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn narrow_atb_avx512(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], acc: &mut [f32]) {
+    narrow_atb_body(m, k, n, a, b, acc)
+}
+
+#[inline(always)]
+fn narrow_atb_body(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], acc: &mut [f32]) {
+    for (arow, brow) in a[..k * m].chunks_exact(m).zip(b[..k * n].chunks_exact(n)) {
+        for (&ai, crow) in arow.iter().zip(acc.chunks_exact_mut(n)) {
+            for (cv, &bv) in crow.iter_mut().zip(brow) {
+                *cv += ai * bv;
+            }
+        }
+    }
+}
+
 fn scale(c: &mut [f32], beta: f32) {
     for v in c {
         *v = if beta == 0.0 { 0.0 } else { beta * *v };
@@ -154,6 +220,8 @@ fn scale(c: &mut [f32], beta: f32) {
 thread_local! {
     static PACK_B: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
     static PACK_A: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+    /// Accumulator of [`narrow_atb`] (`m·n` floats, m < 16).
+    static NARROW_ACC: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -486,6 +554,8 @@ mod tests {
             (121, 300, 48),
             (130, 64, 512),
             (64, 520, 40),
+            // A narrow weight gradient over a deep k (the single-threaded Aᵀ·B path).
+            (7, 3001, 40),
         ];
         for &(m, k, n) in &shapes {
             let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
