@@ -35,14 +35,13 @@ impl EpisodeBuilder {
         self.avail.extend(avail.iter().map(|&a| (a > 0.5) as u8));
     }
 
-    /// Closes the episode with its last observation. The environment does not report the
-    /// availability mask of that observation, so every action counts as available there; it
-    /// only matters for a truncated episode's bootstrap, and only with `mask_blocked_moves`.
-    fn finish(&mut self, obs: &[f32], state: &[f32], n_agents: usize, terminated: bool) -> Episode {
-        self.obs.extend_from_slice(obs);
-        self.state.extend_from_slice(state);
-        self.avail
-            .extend(std::iter::repeat_n(1u8, n_agents * N_ACTIONS));
+    /// Closes the episode with its last observation, state and availability mask (the
+    /// environment's `final_*` buffers). The mask matters for a truncated episode's bootstrap:
+    /// with N > 1 a UAV that has already arrived can only stay, and the double-Q max at the
+    /// last observation must not range over moves it can never make (their Q values are never
+    /// trained).
+    fn finish(&mut self, obs: &[f32], state: &[f32], avail: &[f32], terminated: bool) -> Episode {
+        self.push_obs(obs, state, avail);
         let b = std::mem::take(self);
         Episode {
             len: b.reward.len(),
@@ -173,7 +172,7 @@ impl Rollout {
                 let ep = b.finish(
                     &self.env.final_obs()[k * n * od..(k + 1) * n * od],
                     &self.env.final_state()[k * sd..(k + 1) * sd],
-                    n,
+                    &self.env.final_avail()[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS],
                     term,
                 );
                 out.episodes.push(ep);
@@ -282,5 +281,146 @@ mod tests {
         );
         select_actions(&q, &av, 0.0, &mut rng, &mut out);
         assert_eq!(out[0], 5);
+    }
+}
+
+/// Multi-UAV checks of the acting path (N = 2, several environments, auto-resets): the layout
+/// bugs that a one-UAV run cannot show.
+#[cfg(test)]
+mod multi_uav_tests {
+    use super::*;
+    use crate::agent::AgentCache;
+    use crate::config::TrainConfig;
+    use crate::q_learner::NetDims;
+    use rand::SeedableRng;
+
+    fn two_uav_config(algo: &str) -> TrainConfig {
+        TrainConfig::from_toml_str(
+            &format!(
+                "algo = \"{algo}\"\ngrid = 6\nlstm_hidden = 16\nfc_hidden = 16\ngru_hidden = 16\n\
+                 [env]\nmax_steps = 12\n[env.world.scenario]\nn_uavs = 2\n\
+                 min_start_target_dist = 3.0\n"
+            ),
+            "test",
+        )
+        .unwrap()
+    }
+
+    fn learner(c: &TrainConfig) -> QLearner {
+        let env = BatchEnv::new_train(&c.env_config(), 1, 5).unwrap();
+        let dims = NetDims {
+            n_agents: env.n_agents(),
+            obs_dim: env.obs_dim(),
+            state_dim: env.state_dim(),
+        };
+        QLearner::new(c.algo.spec(), dims, c, 3).unwrap()
+    }
+
+    /// The Q values the rollout acts on (carried state, rows `[B·N]`, resets of ended
+    /// episodes) equal a fresh sequence forward of each stored episode, the stored
+    /// observations are the ones acted on, and the last avail row is the environment's.
+    #[test]
+    fn acting_q_equals_the_sequence_forward_of_stored_episodes() {
+        for algo in ["pgl-qmix", "vdn", "no-ilstm"] {
+            let c = two_uav_config(algo);
+            let l = learner(&c);
+            let n_envs = 5;
+            let mut ro = Rollout::new(&c.env_config(), n_envs, 11, &l).unwrap();
+            let (n, od) = (ro.env.n_agents(), ro.env.obs_dim());
+            let arrived_at = ro.env.layout().arrived;
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut qs: Vec<Vec<f32>> = vec![Vec::new(); n_envs];
+            let mut seen: Vec<Vec<f32>> = vec![Vec::new(); n_envs];
+            let mut checked = 0;
+            for step in 0..120 {
+                // The rollout's own network call, reproduced on a copy of its state.
+                let mut st = ro.acting.clone();
+                let q = l.act_q(ro.env.obs(), &mut st, &mut Vec::new()).unwrap();
+                for k in 0..n_envs {
+                    qs[k].extend_from_slice(&q[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS]);
+                    seen[k].extend_from_slice(&ro.env.obs()[k * n * od..(k + 1) * n * od]);
+                }
+                let eps = if step % 2 == 0 { 0.5 } else { 0.0 };
+                let out = ro.step(&l, eps, &mut rng).unwrap();
+                let ended: Vec<usize> = (0..n_envs)
+                    .filter(|&k| ro.env.terminated()[k] || ro.env.truncated()[k])
+                    .collect();
+                assert_eq!(ended.len(), out.episodes.len());
+                for (ep, &k) in out.episodes.iter().zip(&ended) {
+                    let t = ep.len;
+                    assert_eq!(
+                        &ep.obs[..t * n * od],
+                        &seen[k][..],
+                        "{algo}: obs of env {k}"
+                    );
+                    let mut cache = AgentCache::default();
+                    let o = l
+                        .online
+                        .agent
+                        .forward_seq(&l.params, t + 1, n, &ep.obs, &mut cache)
+                        .unwrap();
+                    for (i, (a, b)) in o.q[..t * n * N_ACTIONS].iter().zip(&qs[k]).enumerate() {
+                        assert!(
+                            (a - b).abs() < 1e-4,
+                            "{algo} env {k} step {} agent {}: sequence {a} vs acting {b}",
+                            i / (n * N_ACTIONS),
+                            (i / N_ACTIONS) % n
+                        );
+                    }
+                    for i in 0..n {
+                        let row = t * n + i;
+                        if ep.obs[row * od + arrived_at] > 0.5 {
+                            assert_eq!(
+                                &ep.avail[row * N_ACTIONS..(row + 1) * N_ACTIONS],
+                                &[0, 0, 0, 0, 0, 0, 1],
+                                "{algo}: arrived UAV {i} may move at the last observation"
+                            );
+                        }
+                    }
+                    qs[k].clear();
+                    seen[k].clear();
+                    checked += 1;
+                }
+            }
+            assert!(checked > 10, "{algo}: only {checked} episodes ended");
+        }
+    }
+
+    /// A truncated two-UAV episode in which UAV 0 has arrived stores the environment's final
+    /// availability (stay only for UAV 0), so that its bootstrap does not take a max over moves
+    /// the arrived UAV can never make. (Failed before the rollout used `final_avail`.)
+    #[test]
+    fn a_truncated_episode_keeps_the_final_avail_of_an_arrived_uav() {
+        let c = two_uav_config("vdn");
+        let l = learner(&c);
+        let n_envs = 4;
+        let mut ro = Rollout::new(&c.env_config(), n_envs, 11, &l).unwrap();
+        let (od, arrived_at) = (ro.env.obs_dim(), ro.env.layout().arrived);
+        let mut found = 0;
+        for _ in 0..60 {
+            // UAV 0 steps along the largest component of its target vector; UAV 1 stays, so
+            // the episode runs into the step limit after UAV 0 has arrived.
+            let mut acts = vec![pgl_env::Action::Stay as u8; n_envs * 2];
+            for k in 0..n_envs {
+                let e = &ro.env.envs()[k];
+                let (p, g) = (e.positions()[0], e.instance().scenario.targets[0]);
+                let d = [g.x - p.x, g.y - p.y, g.z - p.z];
+                let ax = (0..3).max_by_key(|&a| d[a].abs()).unwrap();
+                if d[ax] != 0 {
+                    acts[k * 2] = (2 * ax + usize::from(d[ax] < 0)) as u8;
+                }
+            }
+            for ep in ro.apply(&acts).unwrap().episodes {
+                let t = ep.len;
+                if !ep.terminated && ep.obs[t * 2 * od + arrived_at] > 0.5 {
+                    assert_eq!(
+                        &ep.avail[t * 2 * N_ACTIONS..t * 2 * N_ACTIONS + N_ACTIONS],
+                        &[0, 0, 0, 0, 0, 0, 1]
+                    );
+                    found += 1;
+                }
+            }
+        }
+        assert!(found > 0, "no truncated episode with UAV 0 arrived");
     }
 }
