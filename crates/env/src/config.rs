@@ -140,17 +140,36 @@ impl Default for PriorConfig {
     }
 }
 
+/// How the shaping potential Φ aggregates the UAVs' distances to their targets d_i
+/// (TOML: `shaping_aggregate = "mean"` or `"sum"`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapingAggregate {
+    /// Φ = −d_g = −(1/N)·Σ_i d_i, the paper's team-average distance (default). A UAV's own
+    /// progress of one voxel moves Φ by only 1/N.
+    #[default]
+    Mean,
+    /// Φ = −Σ_i d_i: every UAV's own progress is paid in full, whatever N (equal to `mean` for
+    /// N = 1). Still potential-based, so the optimal policy is unchanged; it only restores the
+    /// per-UAV size of the dense signal, which the mean divides by N (docs/ENV.md, "Reward").
+    Sum,
+}
+
 /// Reward coefficients. The team reward of a step is
 /// `shaping_scale·(γΦ(s') − Φ(s)) − obstacle_penalty·ρ_o − uav_penalty·ρ_u
-///  + arrival_bonus·(#UAVs arriving) + success_bonus·[all arrived] − collision_penalty·[collision]`.
+///  + arrival_bonus·(#UAVs arriving) + success_bonus·[all arrived] − collision_penalty·[collision]`,
+/// with Φ set by `shaping_aggregate`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
     /// Table 1: discount factor γ = 0.99; must equal the learner's γ for the shaping to be
     /// potential-based (policy invariant).
     pub gamma: f32,
-    /// Scale of F = γΦ(s') − Φ(s), Φ = −d_g (team-average distance to targets, voxels).
+    /// Scale of F = γΦ(s') − Φ(s) (distances in voxels).
     pub shaping_scale: f32,
+    /// How Φ aggregates the per-UAV distances: `mean` (Φ = −d_g, team-average distance, the
+    /// paper; default) or `sum` (Φ = −Σ_i d_i, each UAV's progress paid in full).
+    pub shaping_aggregate: ShapingAggregate,
     /// Coefficient of the soft obstacle penalty ρ_o (default 0.5).
     pub obstacle_penalty: f32,
     /// Coefficient of the soft inter-UAV penalty ρ_u (default 0.5).
@@ -173,6 +192,7 @@ impl Default for RewardConfig {
         Self {
             gamma: 0.99,
             shaping_scale: 1.0,
+            shaping_aggregate: ShapingAggregate::Mean,
             obstacle_penalty: 0.5,
             uav_penalty: 0.5,
             safety_margin: 2.0,
@@ -240,6 +260,27 @@ mod tests {
         assert_eq!(c.reward.gamma, 0.9);
         assert_eq!(c.reward.success_bonus, 10.0);
         assert!(serde_json::from_str::<EnvConfig>(r#"{"max_step": 50}"#).is_err());
+    }
+
+    #[test]
+    fn shaping_aggregate_is_a_lowercase_string() {
+        assert_eq!(
+            RewardConfig::default().shaping_aggregate,
+            ShapingAggregate::Mean
+        );
+        let c: RewardConfig = serde_json::from_str(r#"{"shaping_aggregate": "sum"}"#).unwrap();
+        assert_eq!(c.shaping_aggregate, ShapingAggregate::Sum);
+        assert_eq!(c.shaping_scale, 1.0);
+        let c: RewardConfig = serde_json::from_str(r#"{"shaping_aggregate": "mean"}"#).unwrap();
+        assert_eq!(c.shaping_aggregate, ShapingAggregate::Mean);
+        for bad in [
+            r#"{"shaping_aggregate": "Sum"}"#,
+            r#"{"shaping_aggregate": "max"}"#,
+        ] {
+            assert!(serde_json::from_str::<RewardConfig>(bad).is_err(), "{bad}");
+        }
+        let s = serde_json::to_string(&ShapingAggregate::Sum).unwrap();
+        assert_eq!(s, r#""sum""#);
     }
 
     #[test]

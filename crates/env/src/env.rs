@@ -326,6 +326,7 @@ impl Env {
         let m = StepMeasures {
             d_g_before,
             d_g_after: self.team_distance(),
+            n_uavs: n,
             min_obstacle_dist: min_o,
             min_uav_dist: min_u,
             arrivals,

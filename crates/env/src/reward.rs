@@ -2,7 +2,7 @@
 //! term). The environment computes the inputs; this file holds the formulas so they can be
 //! tested in isolation. See [`crate::config::RewardConfig`] for the coefficients.
 
-use crate::config::RewardConfig;
+use crate::config::{RewardConfig, ShapingAggregate};
 
 /// Number of reward terms ([`RewardTerms::as_array`] order).
 pub const N_TERMS: usize = 6;
@@ -20,7 +20,8 @@ pub const TERM_NAMES: [&str; N_TERMS] = [
 /// is their sum.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RewardTerms {
-    /// `shaping_scale · (γ Φ(s') − Φ(s))`, Φ = −d_g.
+    /// `shaping_scale · (γ Φ(s') − Φ(s))`, Φ = −d_g (`mean`) or Φ = −N·d_g = −Σ_i d_i (`sum`);
+    /// see [`potential`].
     pub shaping: f32,
     /// `−obstacle_penalty · ρ_o`.
     pub obstacle: f32,
@@ -59,6 +60,17 @@ pub fn soft_violation(d: f32, margin: f32) -> f32 {
     ((margin - d) / margin).max(0.0)
 }
 
+/// The shaping potential Φ of a state whose team-average distance to targets is `d_g`, for a
+/// team of `n_uavs` UAVs: `−d_g` under [`ShapingAggregate::Mean`] (the paper), `−n_uavs · d_g`
+/// = `−Σ_i d_i` under [`ShapingAggregate::Sum`].
+#[inline]
+pub fn potential(aggregate: ShapingAggregate, d_g: f32, n_uavs: usize) -> f32 {
+    match aggregate {
+        ShapingAggregate::Mean => -d_g,
+        ShapingAggregate::Sum => -(n_uavs as f32) * d_g,
+    }
+}
+
 /// Inputs of one step's reward.
 #[derive(Clone, Copy, Debug)]
 pub struct StepMeasures {
@@ -66,6 +78,9 @@ pub struct StepMeasures {
     pub d_g_before: f32,
     /// See `d_g_before`.
     pub d_g_after: f32,
+    /// Number of UAVs N in the team (all of them, arrived or not): the factor between the mean
+    /// and the sum potential.
+    pub n_uavs: usize,
     /// Smallest distance to an obstacle over the UAVs still flying after the step
     /// (`f32::INFINITY` when none is flying).
     pub min_obstacle_dist: f32,
@@ -81,8 +96,8 @@ pub struct StepMeasures {
 
 /// The reward terms of one step.
 pub fn reward_terms(cfg: &RewardConfig, m: &StepMeasures) -> RewardTerms {
-    let phi_before = -m.d_g_before;
-    let phi_after = -m.d_g_after;
+    let phi_before = potential(cfg.shaping_aggregate, m.d_g_before, m.n_uavs);
+    let phi_after = potential(cfg.shaping_aggregate, m.d_g_after, m.n_uavs);
     RewardTerms {
         shaping: cfg.shaping_scale * (cfg.gamma * phi_after - phi_before),
         obstacle: -cfg.obstacle_penalty * soft_violation(m.min_obstacle_dist, cfg.safety_margin),
@@ -105,6 +120,7 @@ mod tests {
         StepMeasures {
             d_g_before: before,
             d_g_after: after,
+            n_uavs: 1,
             min_obstacle_dist: 10.0,
             min_uav_dist: 10.0,
             arrivals: 0,
@@ -150,5 +166,64 @@ mod tests {
         assert_eq!(t.collision, -5.0);
         assert!((t.shaping - (1.0 - 0.99)).abs() < 1e-6);
         assert!((t.total() - t.as_array().iter().sum::<f32>()).abs() < 1e-6);
+    }
+
+    /// Discounted sum of the shaping terms along a trajectory of team-average distances.
+    fn discounted_shaping(cfg: &RewardConfig, d: &[f32], n_uavs: usize) -> f64 {
+        (0..d.len() - 1)
+            .map(|t| {
+                let m = StepMeasures {
+                    n_uavs,
+                    ..quiet(d[t], d[t + 1])
+                };
+                (cfg.gamma as f64).powi(t as i32) * reward_terms(cfg, &m).shaping as f64
+            })
+            .sum()
+    }
+
+    #[test]
+    fn sum_shaping_telescopes_and_is_n_times_the_mean() {
+        let mean = RewardConfig::default();
+        assert_eq!(mean.shaping_aggregate, ShapingAggregate::Mean);
+        let sum = RewardConfig {
+            shaping_aggregate: ShapingAggregate::Sum,
+            ..RewardConfig::default()
+        };
+        let d = [6.5f32, 6.0, 5.25, 5.25, 5.75, 3.0, 1.5, 0.0];
+        let n = (d.len() - 1) as i32;
+        let g = sum.gamma as f64;
+        for n_uavs in [1usize, 2, 4] {
+            // Telescoping: Σ_t γ^t F_t = γ^T Φ(s_T) − Φ(s_0) with Φ = −Σ_i d_i = −N·d_g.
+            let disc = discounted_shaping(&sum, &d, n_uavs);
+            let nf = n_uavs as f64;
+            let expect = g.powi(n) * -(nf * d[n as usize] as f64) + nf * d[0] as f64;
+            assert!(
+                (disc - expect).abs() < 1e-4,
+                "N={n_uavs}: {disc} vs {expect}"
+            );
+            // Step by step, the sum shaping is N times the mean shaping on the same states.
+            for t in 0..d.len() - 1 {
+                let m = StepMeasures {
+                    n_uavs,
+                    ..quiet(d[t], d[t + 1])
+                };
+                let (fs, fm) = (
+                    reward_terms(&sum, &m).shaping,
+                    reward_terms(&mean, &m).shaping,
+                );
+                assert!(
+                    (fs - nf as f32 * fm).abs() < 1e-5,
+                    "N={n_uavs} t={t}: {fs} vs {fm}"
+                );
+            }
+        }
+        // With one UAV both potentials are the same.
+        assert_eq!(
+            potential(ShapingAggregate::Sum, 2.5, 1),
+            potential(ShapingAggregate::Mean, 2.5, 1)
+        );
+        // The mean potential ignores N (the paper's team-average distance).
+        assert_eq!(potential(ShapingAggregate::Mean, 2.5, 4), -2.5);
+        assert_eq!(potential(ShapingAggregate::Sum, 2.5, 4), -10.0);
     }
 }
