@@ -1,8 +1,10 @@
 //! End to end: PGL-QMIX trained from scratch on a 6³ world (default obstacle mix, one UAV, 30
 //! steps) must end with a greedy success rate on the held-out evaluation suite far above a
-//! uniformly random policy's on the same suite. (With two UAVs the same budget does not learn
-//! yet; see docs/LEARN.md, "Known limits".) The whole pipeline runs: training-map stream, rollout, replay, learner, batched
-//! evaluation, run directory, checkpoints, and `evaluate_checkpoint` on the best weights.
+//! uniformly random policy's on the same suite. The whole pipeline runs: training-map stream,
+//! rollout, replay, learner, batched evaluation, run directory, checkpoints, and
+//! `evaluate_checkpoint` on the best weights. A second test trains No-iLSTM on two UAVs with
+//! `experiments/tiny2.toml` (sum shaping, arrival bonus 10), the multi-agent path end to end;
+//! PGL-QMIX itself does not learn two UAVs in that budget yet (docs/LEARN.md, "Two UAVs").
 
 use std::sync::atomic::AtomicBool;
 
@@ -92,5 +94,40 @@ fn pgl_qmix_learns_a_tiny_world() {
         "re-evaluated {} vs recorded {}",
         r.success_rate,
         best.eval_success_rate
+    );
+}
+
+/// The committed two-UAV experiment file, so the test and `experiments/tiny2.toml` cannot drift.
+const TINY2: &str = include_str!("../../../experiments/tiny2.toml");
+
+#[test]
+fn no_ilstm_learns_two_uavs_with_sum_shaping() {
+    let mut cfg = TrainConfig::from_toml_str(TINY2, "experiments/tiny2.toml").unwrap();
+    assert_eq!(cfg.env.world.scenario.n_uavs, 2);
+    cfg.algo = "no-ilstm".parse().unwrap();
+    // The first half of the experiment's 60,000 steps keeps the test near a minute.
+    cfg.total_steps = 30_000;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("run");
+    let mut trainer = Trainer::create(&cfg, &root).unwrap();
+    let summary = trainer.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
+    assert!(summary.finished);
+    let random = random_success(&cfg);
+    let last = summary.last_eval.clone().unwrap();
+    eprintln!(
+        "two UAVs: random {random:.3} | last {:.3} | best {:.3} | wall {:.1}s",
+        last.eval_success_rate,
+        summary.best_eval.as_ref().unwrap().eval_success_rate,
+        summary.wall_s
+    );
+    for r in read_metrics(&root).unwrap() {
+        eprintln!("{}", r.to_csv());
+    }
+    // Seeds 3, 4, 5 end at 20-23% (docs/LEARN.md); random succeeds on about none of the maps.
+    // The bar is half of that, so the test checks "learns", not a tuned figure.
+    assert!(
+        last.eval_success_rate >= (random + 0.08).max(0.10),
+        "final two-UAV greedy success {:.3} vs random {random:.3}",
+        last.eval_success_rate
     );
 }
