@@ -4,7 +4,8 @@
 //! rollout, replay, learner, batched evaluation, run directory, checkpoints, and
 //! `evaluate_checkpoint` on the best weights. A second test trains No-iLSTM on two UAVs with
 //! `experiments/tiny2.toml` (sum shaping, arrival bonus 10), the multi-agent path end to end;
-//! PGL-QMIX itself does not learn two UAVs in that budget yet (docs/LEARN.md, "Two UAVs").
+//! PGL-QMIX itself does not learn two UAVs with that reward yet (docs/LEARN.md, "6³ world, two
+//! UAVs").
 
 use std::sync::atomic::AtomicBool;
 
