@@ -17,8 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{check_len, NnError, Result};
 use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
-use crate::linear::add_column_sums;
-use crate::lstm::apply_row_mask;
+use crate::lstm::{accumulate_cell_grads, apply_row_mask, grow};
 use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
 
@@ -74,12 +73,6 @@ impl GruCache {
         let bh = self.b * self.hidden;
         let s = (self.t.max(1) - 1) * bh;
         &self.h[s..s + bh]
-    }
-}
-
-fn grow(v: &mut Vec<f32>, n: usize) {
-    if v.len() < n {
-        v.resize(n, 0.0);
     }
 }
 
@@ -308,32 +301,9 @@ impl Gru {
                 dx,
             );
         }
-        sgemm(
-            g,
-            n,
-            self.input,
-            1.0,
-            dxg,
-            Trans::Yes,
-            x,
-            Trans::No,
-            1.0,
-            ps.grad_mut(self.weight_ih),
-        );
-        sgemm(
-            g,
-            n,
-            h,
-            1.0,
-            dhg,
-            Trans::Yes,
-            &cache.h_prev[..n * h],
-            Trans::No,
-            1.0,
-            ps.grad_mut(self.weight_hh),
-        );
-        add_column_sums(dxg, g, ps.grad_mut(self.bias_ih));
-        add_column_sums(dhg, g, ps.grad_mut(self.bias_hh));
+        let ids = [self.weight_ih, self.weight_hh, self.bias_ih, self.bias_hh];
+        let h_prev = &cache.h_prev[..n * h];
+        accumulate_cell_grads(ps, ids, g, self.input, h, dxg, dhg, x, h_prev);
         Ok(())
     }
 

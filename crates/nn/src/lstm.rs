@@ -91,10 +91,58 @@ impl LstmCache {
     }
 }
 
-fn grow(v: &mut Vec<f32>, n: usize) {
+/// Grows a reusable buffer to at least `n` elements (never shrinks it).
+pub(crate) fn grow(v: &mut Vec<f32>, n: usize) {
     if v.len() < n {
         v.resize(n, 0.0);
     }
+}
+
+/// The parameter gradients of a recurrent cell (LSTM or GRU) over all `n` rows of a sequence
+/// at once, `n = dx_gates.len() / g`: `dW_ih += dx_gatesᵀ · x`, `dW_hh += dh_gatesᵀ · h_prev`,
+/// `db_ih += Σ_rows dx_gates`, `db_hh += Σ_rows dh_gates`, for `g` gate columns and
+/// `ids = [weight_ih, weight_hh, bias_ih, bias_hh]`. The LSTM passes the same gate gradient
+/// twice; the GRU's differ (the reset gate scales the recurrent part of the candidate).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn accumulate_cell_grads(
+    ps: &mut ParamStore,
+    ids: [ParamId; 4],
+    g: usize,
+    input: usize,
+    hidden: usize,
+    dx_gates: &[f32],
+    dh_gates: &[f32],
+    x: &[f32],
+    h_prev: &[f32],
+) {
+    let [weight_ih, weight_hh, bias_ih, bias_hh] = ids;
+    let n = dx_gates.len() / g;
+    sgemm(
+        g,
+        n,
+        input,
+        1.0,
+        dx_gates,
+        Trans::Yes,
+        x,
+        Trans::No,
+        1.0,
+        ps.grad_mut(weight_ih),
+    );
+    sgemm(
+        g,
+        n,
+        hidden,
+        1.0,
+        dh_gates,
+        Trans::Yes,
+        h_prev,
+        Trans::No,
+        1.0,
+        ps.grad_mut(weight_hh),
+    );
+    add_column_sums(dx_gates, g, ps.grad_mut(bias_ih));
+    add_column_sums(dh_gates, g, ps.grad_mut(bias_hh));
 }
 
 impl Lstm {
@@ -339,32 +387,9 @@ impl Lstm {
                 dx,
             );
         }
-        sgemm(
-            g,
-            n,
-            self.input,
-            1.0,
-            dgates,
-            Trans::Yes,
-            x,
-            Trans::No,
-            1.0,
-            ps.grad_mut(self.weight_ih),
-        );
-        sgemm(
-            g,
-            n,
-            h,
-            1.0,
-            dgates,
-            Trans::Yes,
-            &cache.h_prev[..n * h],
-            Trans::No,
-            1.0,
-            ps.grad_mut(self.weight_hh),
-        );
-        add_column_sums(dgates, g, ps.grad_mut(self.bias_ih));
-        add_column_sums(dgates, g, ps.grad_mut(self.bias_hh));
+        let ids = [self.weight_ih, self.weight_hh, self.bias_ih, self.bias_hh];
+        let h_prev = &cache.h_prev[..n * h];
+        accumulate_cell_grads(ps, ids, g, self.input, h, dgates, dgates, x, h_prev);
         Ok(())
     }
 
