@@ -180,31 +180,20 @@ impl<'p> Cbs<'p> {
         m
     }
 
-    /// Whether forbidding `agent`'s side of `c` surely raises its cost.
+    /// Whether forbidding `agent`'s side of `c` (the constraint [`Cbs::constraint_for`] adds)
+    /// surely raises its cost: every path of the current cost passes through it.
     fn raises_cost(&mut self, node: &mut Node, agent: usize, c: &Conflict) -> bool {
         let cost = (node.paths[agent].len() - 1) as u32;
-        let first = agent == c.a;
-        match c.kind {
-            ConflictKind::Vertex { cell_a, cell_b } => {
-                if c.t >= cost {
+        match Self::constraint_for(agent, c) {
+            Constraint::Vertex { cell, t } => {
+                if t >= cost {
                     return true; // finished at its target: must now arrive after `t`
                 }
-                let cell = if first { cell_a } else { cell_b };
-                self.mdd(node, agent).singleton(c.t) == Some(cell)
+                self.mdd(node, agent).singleton(t) == Some(cell)
             }
-            ConflictKind::Edge {
-                a_from,
-                a_to,
-                b_from,
-                b_to,
-            } => {
-                let (from, to) = if first {
-                    (a_from, a_to)
-                } else {
-                    (b_from, b_to)
-                };
+            Constraint::Edge { from, to, t } => {
                 let m = self.mdd(node, agent);
-                m.singleton(c.t - 1) == Some(from) && m.singleton(c.t) == Some(to)
+                m.singleton(t) == Some(from) && m.singleton(t + 1) == Some(to)
             }
         }
     }
