@@ -4,7 +4,7 @@
 //!
 //! Layouts (row-major, agents of one environment contiguous): `obs [B, N, obs_dim]`,
 //! `state [B, state_dim]`, `avail [B, N, 7]`, `reward [B]`, `terminated [B]`, `truncated [B]`,
-//! `reward_terms [B, 6]` ([`crate::reward::TERM_NAMES`] order), `final_obs`/`final_state`/
+//! `reward_terms [B, 7]` ([`crate::reward::TERM_NAMES`] order), `final_obs`/`final_state`/
 //! `final_avail` like `obs`/`state`/`avail`.
 //!
 //! Two modes:
@@ -298,7 +298,7 @@ impl BatchEnv {
         &self.reward
     }
 
-    /// `[B, 6]` reward terms of the last step ([`crate::reward::TERM_NAMES`] order).
+    /// `[B, 7]` reward terms of the last step ([`crate::reward::TERM_NAMES`] order).
     pub fn reward_terms(&self) -> &[f32] {
         &self.terms
     }
@@ -368,10 +368,14 @@ mod tests {
 
     #[test]
     fn shapes_and_auto_reset() {
-        let cfg = small_cfg();
+        // Unmasked moves: then only arrival restricts `avail`.
+        let cfg = EnvConfig {
+            mask_blocked_moves: false,
+            ..small_cfg()
+        };
         let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
         let (n, od, sd) = (b.n_agents(), b.obs_dim(), b.state_dim());
-        assert_eq!((n, od, sd), (4, 84, 53));
+        assert_eq!((n, od, sd), (4, 90, 53));
         assert_eq!(b.obs().len(), 3 * n * od);
         assert_eq!(b.state().len(), 3 * sd);
         assert_eq!(b.avail().len(), 3 * n * 7);

@@ -30,8 +30,9 @@ pub struct EnvConfig {
     pub prior: PriorConfig,
     /// Reward coefficients.
     pub reward: RewardConfig,
-    /// When true `avail` masks moves into obstacles or off the grid (default false: the agents
-    /// must learn it from the clearance features, as in the paper).
+    /// When true (default, ours) `avail` masks moves into obstacles or off the grid, as SMAC
+    /// masks moves into unpathable terrain; the paper does not say. False: the agents must learn
+    /// it from the clearance features, and a blocked move is a collision.
     pub mask_blocked_moves: bool,
     /// Training maps: size of the cached pool of instances (see `batch.rs`; default 128).
     pub train_pool_size: usize,
@@ -54,7 +55,7 @@ impl Default for EnvConfig {
             d_lmax: None,
             prior: PriorConfig::default(),
             reward: RewardConfig::default(),
-            mask_blocked_moves: false,
+            mask_blocked_moves: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
         }
@@ -129,6 +130,17 @@ pub struct PriorConfig {
     /// Number of reference nodes K in the prior vector (default 8: a path crossing the r_o = 3
     /// ball ahead of the UAV has at most ~7 nodes in practice; the rest is zero-padded).
     pub k: usize,
+    /// Re-plan a lost reference path (default true; ours, not the paper's). When after a step a flying UAV
+    /// has no node of its reference path within r_o, its path is re-planned by A* from its
+    /// current voxel to its target (same A* options as the offline path), so the prior is
+    /// never empty. False keeps the paper's fixed offline paths: a UAV that strays from its
+    /// path sees an empty Ω until it finds the path again.
+    pub replan_when_lost: bool,
+    /// Add the prior's next move to the observation (default true; ours): a one-hot over the six moves of
+    /// the move towards the first visible reference node, before the K entries (obs_dim + 6).
+    /// The entries hold the same information as offsets; the hint lays it out per action, like
+    /// the clearance rays, so that a Q head reads it directly (docs/ENV.md, "Prior").
+    pub move_hint: bool,
 }
 
 impl Default for PriorConfig {
@@ -136,6 +148,8 @@ impl Default for PriorConfig {
         Self {
             enabled: true,
             k: 8,
+            replan_when_lost: true,
+            move_hint: true,
         }
     }
 }
@@ -145,14 +159,31 @@ impl Default for PriorConfig {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShapingAggregate {
-    /// Φ = −d_g = −(1/N)·Σ_i d_i, the paper's team-average distance (default). A UAV's own
-    /// progress of one voxel moves Φ by only 1/N.
-    #[default]
+    /// Φ = −d_g = −(1/N)·Σ_i d_i, the paper's team-average distance. A UAV's own progress of
+    /// one voxel moves Φ by only 1/N.
     Mean,
-    /// Φ = −Σ_i d_i: every UAV's own progress is paid in full, whatever N (equal to `mean` for
-    /// N = 1). Still potential-based, so the optimal policy is unchanged; it only restores the
-    /// per-UAV size of the dense signal, which the mean divides by N (docs/ENV.md, "Reward").
+    /// Φ = −Σ_i d_i (default, ours): every UAV's own progress is paid in full, whatever N
+    /// (equal to `mean` for N = 1). Still potential-based, so the optimal policy is unchanged;
+    /// it only restores the per-UAV size of the dense signal, which the mean divides by N
+    /// (docs/ENV.md, "Reward").
+    #[default]
     Sum,
+}
+
+/// Which distance d_i to the target the shaping potential Φ reads
+/// (TOML: `shaping_distance = "euclidean"` or `"geodesic"`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapingDistance {
+    /// The straight-line distance ‖p_i − TA_i‖ (the paper's d_i^g). Behind an obstacle it has
+    /// local minima: the shaping pays a UAV for pressing against the obstacle face nearest its
+    /// target, and charges it for every move of a detour.
+    Euclidean,
+    /// The number of 6-connected moves through free space to the target (default, ours;
+    /// breadth-first distance field of the instance). No local minima: every move along a
+    /// shortest route, the A* reference path included, pays exactly one voxel of progress.
+    #[default]
+    Geodesic,
 }
 
 /// Reward coefficients. The team reward of a step is
@@ -168,8 +199,11 @@ pub struct RewardConfig {
     /// Scale of F = γΦ(s') − Φ(s) (distances in voxels).
     pub shaping_scale: f32,
     /// How Φ aggregates the per-UAV distances: `mean` (Φ = −d_g, team-average distance, the
-    /// paper; default) or `sum` (Φ = −Σ_i d_i, each UAV's progress paid in full).
+    /// paper) or `sum` (Φ = −Σ_i d_i, each UAV's progress paid in full; default).
     pub shaping_aggregate: ShapingAggregate,
+    /// Which distance d_i Φ reads: `euclidean` (the paper) or `geodesic` (moves through free
+    /// space; default). See [`ShapingDistance`].
+    pub shaping_distance: ShapingDistance,
     /// Coefficient of the soft obstacle penalty ρ_o (default 0.5).
     pub obstacle_penalty: f32,
     /// Coefficient of the soft inter-UAV penalty ρ_u (default 0.5).
@@ -185,6 +219,12 @@ pub struct RewardConfig {
     /// Penalty on a step with a collision (default 5): a mission failure must cost more than
     /// the shaping it cuts short.
     pub collision_penalty: f32,
+    /// Cost per UAV and step while it has not arrived, hovering included (ours; default 0 =
+    /// the paper's reward). The paper's objective is the total flight length; under a
+    /// potential-based shaping with γ = 0.99 waiting a step costs only about 1% of the value
+    /// ahead, so a Q network barely separates "fly on" from "wait". This cost makes every
+    /// step of delay cost the same, whatever the value ahead.
+    pub step_penalty: f32,
 }
 
 impl Default for RewardConfig {
@@ -192,13 +232,15 @@ impl Default for RewardConfig {
         Self {
             gamma: 0.99,
             shaping_scale: 1.0,
-            shaping_aggregate: ShapingAggregate::Mean,
+            shaping_aggregate: ShapingAggregate::Sum,
+            shaping_distance: ShapingDistance::Geodesic,
             obstacle_penalty: 0.5,
             uav_penalty: 0.5,
             safety_margin: 2.0,
             arrival_bonus: 2.0,
             success_bonus: 10.0,
             collision_penalty: 5.0,
+            step_penalty: 0.0,
         }
     }
 }
@@ -225,6 +267,7 @@ impl RewardConfig {
             ("reward.arrival_bonus", self.arrival_bonus),
             ("reward.success_bonus", self.success_bonus),
             ("reward.collision_penalty", self.collision_penalty),
+            ("reward.step_penalty", self.step_penalty),
         ];
         for (field, v) in coeffs {
             if !v.is_finite() {
@@ -248,7 +291,12 @@ mod tests {
         assert_eq!(c.reward.gamma, 0.99);
         assert_eq!(c.world.scenario.n_uavs, 4);
         assert_eq!(c.world.map.dims, crate::Dims::cube(20));
-        assert!(c.terminate_on_collision && c.prior.enabled && !c.mask_blocked_moves);
+        assert!(c.terminate_on_collision && c.prior.enabled);
+        // Our additions to the paper's setup (docs/ENV.md, docs/LEARN.md "What made it learn").
+        assert!(c.mask_blocked_moves && c.prior.replan_when_lost && c.prior.move_hint);
+        assert_eq!(c.reward.shaping_aggregate, ShapingAggregate::Sum);
+        assert_eq!(c.reward.shaping_distance, ShapingDistance::Geodesic);
+        assert_eq!(c.reward.step_penalty, 0.0);
         c.validate().unwrap();
     }
 
@@ -266,7 +314,7 @@ mod tests {
     fn shaping_aggregate_is_a_lowercase_string() {
         assert_eq!(
             RewardConfig::default().shaping_aggregate,
-            ShapingAggregate::Mean
+            ShapingAggregate::Sum
         );
         let c: RewardConfig = serde_json::from_str(r#"{"shaping_aggregate": "sum"}"#).unwrap();
         assert_eq!(c.shaping_aggregate, ShapingAggregate::Sum);

@@ -17,10 +17,12 @@
 
 use std::sync::Arc;
 
-use crate::config::EnvConfig;
+use crate::astar::AstarSearcher;
+use crate::config::{EnvConfig, ShapingDistance};
 use crate::error::EnvError;
 use crate::grid::{Action, Pos};
 use crate::obs::ObsLayout;
+use crate::prior::any_visible;
 use crate::reward::{reward_terms, RewardTerms, StepMeasures};
 use crate::rules::{check_transition, Collision};
 use crate::trajectory::{ClaimedMetrics, EpisodeTrajectory, Outcome};
@@ -86,6 +88,13 @@ pub struct Env {
     traj: Vec<Vec<Pos>>,
     min_obstacle_seen: f32,
     min_uav_seen: f32,
+    /// The reference path each UAV's prior reads: the instance's A* path, re-planned from the
+    /// UAV's voxel when it is lost ([`crate::PriorConfig::replan_when_lost`]).
+    pub(crate) paths: Vec<Vec<Pos>>,
+    /// Re-plans in the current episode, summed over the UAVs.
+    replans: usize,
+    /// A* buffers for re-planning (`None` unless re-planning is on).
+    searcher: Option<AstarSearcher>,
 }
 
 impl Env {
@@ -100,7 +109,12 @@ impl Env {
                 "an instance needs at least one UAV",
             ));
         }
-        let layout = ObsLayout::new(n, if cfg.prior.enabled { cfg.prior.k } else { 0 });
+        let layout = ObsLayout::with_move_hint(
+            n,
+            if cfg.prior.enabled { cfg.prior.k } else { 0 },
+            cfg.prior.move_hint,
+        );
+        let inst_dims = inst.dims();
         let mut env = Self {
             cfg: cfg.clone(),
             layout,
@@ -122,6 +136,10 @@ impl Env {
             traj: vec![Vec::new(); n],
             min_obstacle_seen: f32::INFINITY,
             min_uav_seen: f32::INFINITY,
+            paths: vec![Vec::new(); n],
+            replans: 0,
+            searcher: (cfg.prior.enabled && cfg.prior.replan_when_lost)
+                .then(|| AstarSearcher::new(inst_dims)),
         };
         env.reset(None)?;
         Ok(env)
@@ -162,6 +180,11 @@ impl Env {
         }
         self.min_obstacle_seen = f32::INFINITY;
         self.min_uav_seen = f32::INFINITY;
+        for (path, reference) in self.paths.iter_mut().zip(&self.inst.ref_paths) {
+            path.clear();
+            path.extend_from_slice(reference);
+        }
+        self.replans = 0;
         self.track_safety();
         Ok(())
     }
@@ -196,6 +219,54 @@ impl Env {
         self.terminated || self.truncated
     }
 
+    /// The reference path UAV `i`'s prior currently reads (the instance's A* path unless it
+    /// was re-planned).
+    pub fn reference_path(&self, i: usize) -> &[Pos] {
+        &self.paths[i]
+    }
+
+    /// Reference paths re-planned so far in this episode, summed over the UAVs.
+    pub fn replans(&self) -> usize {
+        self.replans
+    }
+
+    /// Re-plans the reference path of every flying UAV that sees none of its path within r_o
+    /// (only with [`crate::PriorConfig::replan_when_lost`]; positions must be free voxels).
+    fn replan_lost_paths(&mut self) {
+        let Some(searcher) = self.searcher.as_mut() else {
+            return;
+        };
+        let inst = &self.inst;
+        for i in 0..self.pos.len() {
+            let p = self.pos[i];
+            if self.arrived[i]
+                || !inst.grid.is_free(p)
+                || any_visible(&self.paths[i], p, self.cfg.perception_radius)
+            {
+                continue;
+            }
+            let target = inst.scenario.targets[i];
+            let mut path = std::mem::take(&mut self.paths[i]);
+            let found = searcher.search(
+                &inst.grid,
+                Some(&inst.distance),
+                p,
+                target,
+                self.cfg.world.astar,
+                &mut path,
+            );
+            if found {
+                self.replans += 1;
+            } else {
+                // Cut off from the target (cannot happen from a free voxel of the start's
+                // component); keep the old path.
+                path.clear();
+                path.extend_from_slice(&inst.ref_paths[i]);
+            }
+            self.paths[i] = path;
+        }
+    }
+
     /// Collisions of the last step.
     pub fn last_collisions(&self) -> &[Collision] {
         &self.collisions
@@ -214,14 +285,29 @@ impl Env {
         }
     }
 
+    /// d_g, the team-average distance to the targets that Φ reads
+    /// ([`RewardConfig::shaping_distance`](crate::RewardConfig)). A geodesic distance is
+    /// undefined off the grid or inside an obstacle (a collision the step ends with); there it
+    /// counts as one move more than the position the UAV came from.
     fn team_distance(&self) -> f32 {
         let sc = &self.inst.scenario;
-        let s: f32 = self
-            .pos
-            .iter()
-            .zip(&sc.targets)
-            .map(|(p, t)| p.dist(*t))
-            .sum();
+        let s: f32 = match self.cfg.reward.shaping_distance {
+            ShapingDistance::Euclidean => self
+                .pos
+                .iter()
+                .zip(&sc.targets)
+                .map(|(p, t)| p.dist(*t))
+                .sum(),
+            ShapingDistance::Geodesic => (0..self.pos.len())
+                .map(|i| {
+                    let d = self
+                        .inst
+                        .geodesic_to_target(i, self.pos[i])
+                        .or_else(|| self.inst.geodesic_to_target(i, self.prev[i]).map(|d| d + 1));
+                    d.map_or_else(|| self.pos[i].dist(sc.targets[i]), |d| d as f32)
+                })
+                .sum(),
+        };
         s / self.pos.len() as f32
     }
 
@@ -332,6 +418,7 @@ impl Env {
             arrivals,
             success: all_arrived && !self.collided,
             collision,
+            flying: self.was_arrived.iter().filter(|&&a| !a).count(),
         };
         let terms = reward_terms(&self.cfg.reward, &m);
         let reward = terms.total();
@@ -342,6 +429,7 @@ impl Env {
             .d_lmax
             .is_some_and(|l| self.flight.iter().any(|&f| f > l));
         self.truncated = !self.terminated && (self.t >= self.cfg.max_steps || over_distance);
+        self.replan_lost_paths();
         if self.record {
             for (tr, &p) in self.traj.iter_mut().zip(&self.pos) {
                 tr.push(p);
@@ -582,12 +670,13 @@ mod tests {
         let np = EnvConfig {
             prior: crate::config::PriorConfig {
                 enabled: false,
-                k: 8,
+                ..Default::default()
             },
             ..EnvConfig::default()
         };
         let e2 = Env::new(&np, inst(), false).unwrap();
-        assert_eq!(e2.layout().obs_dim, l.obs_dim - 5 * 8);
+        // Without the prior both the K entries and the move hint go.
+        assert_eq!(e2.layout().obs_dim, l.obs_dim - 5 * 8 - 6);
     }
 
     #[test]
@@ -668,5 +757,126 @@ mod tests {
         let mut s = vec![f32::NAN; l.state_dim];
         e.write_state(&mut s);
         assert!(s.iter().all(|v| v.is_finite()));
+    }
+
+    /// A wall at x = 2 (open only at y = 4) between a UAV at (1,1,1) and its target (3,1,1):
+    /// the straight line is 2 voxels, the route around the wall 8 moves.
+    fn walled() -> Arc<Instance> {
+        let d = Dims::cube(6);
+        let mut g = Grid::empty(d);
+        for y in 0..4 {
+            for z in 0..6 {
+                g.set_blocked(Pos::new(2, y, z), true);
+            }
+        }
+        for y in 5..6 {
+            for z in 0..6 {
+                g.set_blocked(Pos::new(2, y, z), true);
+            }
+        }
+        let sc = Scenario {
+            starts: vec![Pos::new(1, 1, 1)],
+            targets: vec![Pos::new(3, 1, 1)],
+        };
+        Arc::new(Instance::from_parts(g, sc, AstarOptions::default()).unwrap())
+    }
+
+    #[test]
+    fn geodesic_shaping_pays_every_move_of_the_detour() {
+        let mut cfg = EnvConfig::default();
+        cfg.world.scenario.n_uavs = 1;
+        cfg.reward.shaping_distance = ShapingDistance::Geodesic;
+        cfg.reward.gamma = 1.0;
+        let mut e = Env::new(&cfg, walled(), true).unwrap();
+        assert_eq!(
+            e.instance().geodesic_to_target(0, Pos::new(1, 1, 1)),
+            Some(8)
+        );
+        assert_eq!(e.instance().geodesic_to_target(0, Pos::new(2, 1, 1)), None);
+        assert_eq!(e.instance().geodesic_to_target(0, Pos::new(-1, 1, 1)), None);
+        // The detour: +y three times, +x twice through the gap, −y three times.
+        let route = [PY, PY, PY, PX, PX, 3, 3, 3];
+        for (k, &a) in route.iter().enumerate() {
+            let info = e.step(&[a]).unwrap();
+            // γ = 1: each move along the shortest route pays exactly one voxel.
+            assert!(
+                (info.terms.shaping - 1.0).abs() < 1e-6,
+                "move {k}: {:?}",
+                info.terms
+            );
+        }
+        assert_eq!(e.outcome(), Some(Outcome::Success));
+        // Euclidean shaping charges the first detour move (it goes away from the target).
+        cfg.reward.shaping_distance = ShapingDistance::Euclidean;
+        let mut e = Env::new(&cfg, walled(), true).unwrap();
+        assert!(e.step(&[PY]).unwrap().terms.shaping < 0.0);
+        // Flying into the wall under geodesic shaping: one move worse than where it came from.
+        cfg.reward.shaping_distance = ShapingDistance::Geodesic;
+        let mut e = Env::new(&cfg, walled(), true).unwrap();
+        let info = e.step(&[PX]).unwrap();
+        assert!(info.terminated && info.terms.collision < 0.0);
+        assert!((info.terms.shaping + 1.0).abs() < 1e-6, "{:?}", info.terms);
+    }
+
+    #[test]
+    fn a_lost_reference_path_is_replanned_only_when_asked() {
+        let sc = Scenario {
+            starts: vec![Pos::new(1, 1, 1)],
+            targets: vec![Pos::new(10, 1, 1)],
+        };
+        let inst = Arc::new(
+            Instance::from_parts(Grid::empty(Dims::cube(12)), sc, AstarOptions::default()).unwrap(),
+        );
+        for replan in [false, true] {
+            let mut cfg = EnvConfig::default();
+            cfg.world.scenario.n_uavs = 1;
+            cfg.prior.replan_when_lost = replan;
+            let mut e = Env::new(&cfg, inst.clone(), false).unwrap();
+            let l = *e.layout();
+            let mut o = vec![0.0; l.obs_dim];
+            // Three moves up keep the path (distance 3 = r_o) in view, the fourth loses it.
+            for k in 0..4 {
+                e.step(&[PZ]).unwrap();
+                e.write_obs(&mut o);
+                let visible = o[l.prior + 4] == 1.0;
+                let lost = k == 3;
+                assert_eq!(visible, !lost || replan, "replan {replan}, move {k}");
+            }
+            assert_eq!(e.replans(), usize::from(replan));
+            let path = e.reference_path(0);
+            if replan {
+                assert_eq!(path.first(), Some(&Pos::new(1, 1, 5)));
+                assert_eq!(path.last(), Some(&Pos::new(10, 1, 1)));
+                assert_eq!(path.len(), 9 + 4 + 1);
+            } else {
+                assert_eq!(path, inst.ref_paths[0].as_slice());
+            }
+            // A new episode starts from the offline path again.
+            e.reset(None).unwrap();
+            assert_eq!(e.reference_path(0), inst.ref_paths[0].as_slice());
+            assert_eq!(e.replans(), 0);
+        }
+    }
+
+    #[test]
+    fn the_move_hint_points_along_the_reference_path() {
+        let mut cfg = EnvConfig::default();
+        cfg.prior.move_hint = true;
+        let mut e = env(&cfg);
+        let l = *e.layout();
+        assert_eq!(l.prior_move_len, 6);
+        let mut o = vec![0.0; 2 * l.obs_dim];
+        e.write_obs(&mut o);
+        // UAV 0 flies +x, UAV 1 flies +z (straight A* paths on the empty grid).
+        let hint = |o: &[f32], i: usize| -> Vec<f32> {
+            o[i * l.obs_dim + l.prior_move..i * l.obs_dim + l.prior_move + 6].to_vec()
+        };
+        assert_eq!(hint(&o, 0), vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(hint(&o, 1), vec![0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        // One step off the path (UAV 0 moves +y): the first node ahead is diagonal; the hint
+        // takes its dominant axis.
+        e.step(&[PY, PZ]).unwrap();
+        e.write_obs(&mut o);
+        assert_eq!(hint(&o, 0).iter().sum::<f32>(), 1.0);
     }
 }

@@ -258,11 +258,13 @@ impl SuiteFile {
                 }
             }
             let distance = crate::distance::DistanceField::new(&grid);
+            let target_fields = crate::world::target_fields(&grid, &scenario);
             out.push(Instance {
                 grid,
                 distance,
                 scenario,
                 ref_paths,
+                target_fields,
                 seed: r.seed,
             });
         }

@@ -31,7 +31,7 @@ pub mod world;
 pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
 pub use atomic::write_atomic;
 pub use batch::BatchEnv;
-pub use config::{EnvConfig, PriorConfig, RewardConfig, ShapingAggregate};
+pub use config::{EnvConfig, PriorConfig, RewardConfig, ShapingAggregate, ShapingDistance};
 pub use distance::DistanceField;
 pub use env::{Env, EpisodeStats, StepInfo};
 pub use error::EnvError;

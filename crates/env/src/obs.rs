@@ -14,6 +14,7 @@
 //! | `others` | 5(N−1) | per other UAV (index order, self skipped): visible, dx, dy, dz, dist | flag; `/ r_o`; zeros when not visible (dist > r_o) |
 //! | `agent_id` | N | one-hot of own index | 0/1 |
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
+//! | `prior_move` | 6 | the move towards the first prior node (one-hot over +x,−x,+y,−y,+z,−z; only with `prior.move_hint`) | 0/1 |
 //! | `prior` | 5K | prior entries (see `prior.rs`), only when the prior is enabled | see `prior.rs` |
 //!
 //! The writers ([`Env::write_obs`], [`Env::write_state`], [`Env::write_avail`]) live here, next
@@ -58,6 +59,11 @@ pub struct ObsLayout {
     pub agent_id: usize,
     /// Last action one-hot (7).
     pub last_action: usize,
+    /// Move towards the first prior node, one-hot over the six moves (6, or 0 without
+    /// `prior.move_hint`).
+    pub prior_move: usize,
+    /// 6 with the move hint, else 0.
+    pub prior_move_len: usize,
     /// Prior entries (5·K; empty when the prior is disabled).
     pub prior: usize,
     /// Total length.
@@ -67,8 +73,15 @@ pub struct ObsLayout {
 }
 
 impl ObsLayout {
-    /// The layout for `n_agents` UAVs and `prior_k` prior entries (0 = no prior).
+    /// The layout for `n_agents` UAVs and `prior_k` prior entries (0 = no prior), without the
+    /// move hint.
     pub fn new(n_agents: usize, prior_k: usize) -> Self {
+        Self::with_move_hint(n_agents, prior_k, false)
+    }
+
+    /// The layout for `n_agents` UAVs, `prior_k` prior entries (0 = no prior) and, when
+    /// `move_hint` and `prior_k > 0`, the six-float prior move before the prior entries.
+    pub fn with_move_hint(n_agents: usize, prior_k: usize, move_hint: bool) -> Self {
         let pos = 0;
         let target = pos + 3;
         let rel_target = target + 3;
@@ -79,7 +92,9 @@ impl ObsLayout {
         let others = clearance + 6;
         let agent_id = others + OTHER_ENTRY * n_agents.saturating_sub(1);
         let last_action = agent_id + n_agents;
-        let prior = last_action + Action::COUNT;
+        let prior_move = last_action + Action::COUNT;
+        let prior_move_len = if move_hint && prior_k > 0 { 6 } else { 0 };
+        let prior = prior_move + prior_move_len;
         let obs_dim = prior + PRIOR_ENTRY * prior_k;
         Self {
             n_agents,
@@ -94,6 +109,8 @@ impl ObsLayout {
             others,
             agent_id,
             last_action,
+            prior_move,
+            prior_move_len,
             prior,
             obs_dim,
             state_dim: STATE_PER_UAV * n_agents + 1,
@@ -194,7 +211,7 @@ impl Env {
             }
             if l.prior_k > 0 {
                 let inp = PriorInput {
-                    path: &self.inst.ref_paths[i],
+                    path: &self.paths[i],
                     pos: p,
                     target: tg,
                     uavs: &self.pos,
@@ -202,7 +219,11 @@ impl Env {
                     distance: &self.inst.distance,
                     r_o: r,
                 };
-                write_prior(&inp, &mut o[l.prior..]);
+                let visible = write_prior(&inp, &mut o[l.prior..]);
+                if l.prior_move_len > 0 && visible > 0 {
+                    let m = move_towards(&o[l.prior..l.prior + 3]);
+                    o[l.prior_move + m] = 1.0;
+                }
             }
         }
     }
@@ -261,6 +282,19 @@ impl Env {
     }
 }
 
+/// The move (index 0..6: +x, −x, +y, −y, +z, −z) along the axis of the largest component of
+/// `offset` (ties: x before y before z), towards its sign. For the first prior node, which is
+/// adjacent whenever the UAV is on its path, this is the path's next move.
+fn move_towards(offset: &[f32]) -> usize {
+    let mut axis = 0;
+    for k in 1..3 {
+        if offset[k].abs() > offset[axis].abs() {
+            axis = k;
+        }
+    }
+    2 * axis + usize::from(offset[axis] < 0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -277,5 +311,20 @@ mod tests {
         // No-Prior ablation: the prior block disappears.
         assert_eq!(ObsLayout::new(4, 0).obs_dim, 44);
         assert_eq!(ObsLayout::new(1, 0).obs_dim, 10 + 1 + 1 + 6 + 1 + 7);
+        // The move hint sits before the prior entries; without a prior there is no hint.
+        let h = ObsLayout::with_move_hint(4, 8, true);
+        assert_eq!((h.prior_move, h.prior, h.obs_dim), (44, 50, 90));
+        assert_eq!(ObsLayout::with_move_hint(4, 0, true).obs_dim, 44);
+    }
+
+    #[test]
+    fn move_towards_follows_the_dominant_axis() {
+        assert_eq!(move_towards(&[1.0, 0.0, 0.0]), 0);
+        assert_eq!(move_towards(&[-1.0, 0.0, 0.0]), 1);
+        assert_eq!(move_towards(&[0.0, 0.33, 0.0]), 2);
+        assert_eq!(move_towards(&[0.0, -0.33, 0.0]), 3);
+        assert_eq!(move_towards(&[0.0, 0.0, 0.67]), 4);
+        assert_eq!(move_towards(&[0.33, -0.67, -0.67]), 3);
+        assert_eq!(move_towards(&[0.33, 0.2, -0.67]), 5);
     }
 }

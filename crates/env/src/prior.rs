@@ -50,6 +50,26 @@ pub fn first_ahead(path: &[Pos], p: Pos) -> usize {
     }
 }
 
+/// Whether any node of `path` lies within Euclidean distance `r_o` of `p` (a non-empty visible
+/// segment Ω). Same stretch skipping as [`write_prior`]; the path must be 6-connected.
+pub fn any_visible(path: &[Pos], p: Pos, r_o: f32) -> bool {
+    let r2 = r_o * r_o;
+    let big_r = r_o.floor() as i32;
+    let mut j = 0;
+    while j < path.len() {
+        let d = linf(path[j], p);
+        if d > big_r {
+            j += (d - big_r) as usize;
+            continue;
+        }
+        if path[j].dist2(p) as f32 <= r2 {
+            return true;
+        }
+        j += 1;
+    }
+    false
+}
+
 /// Everything the prior of one UAV needs at one step.
 pub struct PriorInput<'a> {
     /// The UAV's reference path (6-connected, start to target).

@@ -5,7 +5,7 @@
 use crate::config::{RewardConfig, ShapingAggregate};
 
 /// Number of reward terms ([`RewardTerms::as_array`] order).
-pub const N_TERMS: usize = 6;
+pub const N_TERMS: usize = 7;
 /// Names of the terms in [`RewardTerms::as_array`] order.
 pub const TERM_NAMES: [&str; N_TERMS] = [
     "shaping",
@@ -14,6 +14,7 @@ pub const TERM_NAMES: [&str; N_TERMS] = [
     "arrival",
     "success",
     "collision",
+    "time",
 ];
 
 /// Each term of a step's reward, already multiplied by its coefficient and signed: the reward
@@ -33,6 +34,8 @@ pub struct RewardTerms {
     pub success: f32,
     /// `−collision_penalty` on a step with a collision.
     pub collision: f32,
+    /// `−step_penalty · (UAVs still flying during the step)`.
+    pub time: f32,
 }
 
 impl RewardTerms {
@@ -50,6 +53,7 @@ impl RewardTerms {
             self.arrival,
             self.success,
             self.collision,
+            self.time,
         ]
     }
 }
@@ -92,6 +96,8 @@ pub struct StepMeasures {
     pub success: bool,
     /// A collision happened in this step.
     pub collision: bool,
+    /// UAVs that had not arrived before this step (the ones that flew or hovered in it).
+    pub flying: usize,
 }
 
 /// The reward terms of one step.
@@ -109,6 +115,7 @@ pub fn reward_terms(cfg: &RewardConfig, m: &StepMeasures) -> RewardTerms {
         } else {
             0.0
         },
+        time: -cfg.step_penalty * m.flying as f32,
     }
 }
 
@@ -126,6 +133,7 @@ mod tests {
             arrivals: 0,
             success: false,
             collision: false,
+            flying: 1,
         }
     }
 
@@ -164,7 +172,14 @@ mod tests {
         assert_eq!(t.arrival, 4.0);
         assert_eq!(t.success, 10.0);
         assert_eq!(t.collision, -5.0);
+        assert_eq!(t.time, 0.0);
         assert!((t.shaping - (1.0 - 0.99)).abs() < 1e-6);
+        let timed = RewardConfig {
+            step_penalty: 0.25,
+            ..RewardConfig::default()
+        };
+        let m = StepMeasures { flying: 3, ..m };
+        assert_eq!(reward_terms(&timed, &m).time, -0.75);
         assert!((t.total() - t.as_array().iter().sum::<f32>()).abs() < 1e-6);
     }
 
@@ -183,8 +198,10 @@ mod tests {
 
     #[test]
     fn sum_shaping_telescopes_and_is_n_times_the_mean() {
-        let mean = RewardConfig::default();
-        assert_eq!(mean.shaping_aggregate, ShapingAggregate::Mean);
+        let mean = RewardConfig {
+            shaping_aggregate: ShapingAggregate::Mean,
+            ..RewardConfig::default()
+        };
         let sum = RewardConfig {
             shaping_aggregate: ShapingAggregate::Sum,
             ..RewardConfig::default()

@@ -52,6 +52,10 @@ pub struct Instance {
     pub scenario: Scenario,
     /// A* path per UAV, start and target included.
     pub ref_paths: Vec<Vec<Pos>>,
+    /// Geodesic distance field per UAV: the number of 6-connected moves through free voxels
+    /// from every voxel to UAV i's target (`u32::MAX` where unreachable; [`Grid::index`]
+    /// order). Read by the `geodesic` shaping potential (docs/ENV.md, "Reward").
+    pub target_fields: Vec<Vec<u32>>,
     /// The seed it was generated from (`None` for imported or hand-made instances).
     pub seed: Option<u64>,
 }
@@ -101,11 +105,13 @@ impl Instance {
             }
             ref_paths.push(path);
         }
+        let target_fields = target_fields(&grid, &scenario);
         Ok(Self {
             grid,
             distance,
             scenario,
             ref_paths,
+            target_fields,
             seed: None,
         })
     }
@@ -119,6 +125,27 @@ impl Instance {
     pub fn n_uavs(&self) -> usize {
         self.scenario.n_uavs()
     }
+
+    /// Geodesic moves from `p` to UAV `uav`'s target, or `None` when `p` is off the grid, in an
+    /// obstacle or cut off from the target.
+    #[inline]
+    pub fn geodesic_to_target(&self, uav: usize, p: Pos) -> Option<u32> {
+        let d = self.grid.dims();
+        if !d.contains(p) {
+            return None;
+        }
+        let v = self.target_fields[uav][d.index(p)];
+        (v != u32::MAX).then_some(v)
+    }
+}
+
+/// One BFS distance field per target (see [`Instance::target_fields`]).
+pub fn target_fields(grid: &Grid, scenario: &Scenario) -> Vec<Vec<u32>> {
+    scenario
+        .targets
+        .iter()
+        .map(|&t| crate::astar::bfs_distances(grid, t))
+        .collect()
 }
 
 /// Maps tried per instance before giving up (a map whose free space cannot host the scenario

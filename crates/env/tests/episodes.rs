@@ -93,45 +93,71 @@ fn following_reference_paths_agrees_with_the_rules() {
 
 #[test]
 fn shaping_telescopes_over_real_episodes() {
-    let cfg = EnvConfig {
-        max_steps: 40,
-        ..EnvConfig::cube(12)
-    };
-    let gamma = cfg.reward.gamma as f64;
-    let suite = Suite::with_world(12, 5, 8, cfg.world.clone());
-    let instances = suite.instances().unwrap();
-    let mut batch = BatchEnv::new_eval(&cfg, instances.clone()).unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let b = batch.n_envs();
-    let n = batch.n_agents();
-    let mut disc = vec![0.0f64; b];
-    let mut t = 0;
-    while !batch.all_done() {
-        let done: Vec<bool> = batch.envs().iter().map(|e| e.is_done()).collect();
-        let actions: Vec<u8> = (0..b * n).map(|_| rng.gen_range(0..7)).collect();
-        batch.step(&actions).unwrap();
-        for k in 0..b {
-            if !done[k] {
-                disc[k] += gamma.powi(t) * batch.reward_terms()[k * pgl_env::N_TERMS] as f64;
-            }
-        }
-        t += 1;
-    }
-    for (k, e) in batch.envs().iter().enumerate() {
-        let team = |ps: &[Pos]| {
-            ps.iter()
-                .zip(&instances[k].scenario.targets)
-                .map(|(p, g)| p.dist(*g) as f64)
-                .sum::<f64>()
-                / n as f64
+    use pgl_env::{ShapingAggregate, ShapingDistance};
+    for (aggregate, distance) in [
+        (ShapingAggregate::Mean, ShapingDistance::Euclidean),
+        (ShapingAggregate::Sum, ShapingDistance::Geodesic),
+    ] {
+        let mut cfg = EnvConfig {
+            max_steps: 40,
+            ..EnvConfig::cube(12)
         };
-        let steps = e.t() as i32;
-        let expect = gamma.powi(steps) * -team(e.positions()) + team(&instances[k].scenario.starts);
-        assert!(
-            (disc[k] - expect).abs() < 1e-3,
-            "env {k}: {} vs {expect}",
-            disc[k]
-        );
+        cfg.reward.shaping_aggregate = aggregate;
+        cfg.reward.shaping_distance = distance;
+        let gamma = cfg.reward.gamma as f64;
+        let suite = Suite::with_world(12, 5, 8, cfg.world.clone());
+        let instances = suite.instances().unwrap();
+        let mut batch = BatchEnv::new_eval(&cfg, instances.clone()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let b = batch.n_envs();
+        let n = batch.n_agents();
+        let mut disc = vec![0.0f64; b];
+        let mut t = 0;
+        while !batch.all_done() {
+            let done: Vec<bool> = batch.envs().iter().map(|e| e.is_done()).collect();
+            // Random available actions: every position stays a free voxel (collisions between
+            // UAVs still happen), where the geodesic distance is defined.
+            let avail = batch.avail().to_vec();
+            let actions: Vec<u8> = (0..b * n)
+                .map(|r| loop {
+                    let a = rng.gen_range(0..7);
+                    if avail[r * 7 + a] != 0.0 {
+                        break a as u8;
+                    }
+                })
+                .collect();
+            batch.step(&actions).unwrap();
+            for k in 0..b {
+                if !done[k] {
+                    disc[k] += gamma.powi(t) * batch.reward_terms()[k * pgl_env::N_TERMS] as f64;
+                }
+            }
+            t += 1;
+        }
+        for (k, e) in batch.envs().iter().enumerate() {
+            let inst = &instances[k];
+            let phi = |ps: &[Pos]| {
+                let s: f64 = ps
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &p)| match distance {
+                        ShapingDistance::Euclidean => p.dist(inst.scenario.targets[i]) as f64,
+                        ShapingDistance::Geodesic => inst.geodesic_to_target(i, p).unwrap() as f64,
+                    })
+                    .sum();
+                match aggregate {
+                    ShapingAggregate::Mean => -s / n as f64,
+                    ShapingAggregate::Sum => -s,
+                }
+            };
+            let steps = e.t() as i32;
+            let expect = gamma.powi(steps) * phi(e.positions()) - phi(&inst.scenario.starts);
+            assert!(
+                (disc[k] - expect).abs() < 1e-3,
+                "{aggregate:?}/{distance:?} env {k}: {} vs {expect}",
+                disc[k]
+            );
+        }
     }
 }
 

@@ -46,6 +46,14 @@ pub struct TrainConfig {
     pub buffer_episodes: usize,
     /// Table 1: batch size, counted in whole episodes.
     pub batch_episodes: usize,
+    /// Discount of the reward's shaping term F = γ_F Φ(s') − Φ(s) (ours; `None` = the
+    /// learner's `gamma`). With the learner's γ the shaping is potential-based and changes no
+    /// action gap: the advantage of flying on over waiting a step stays about (1 − γ) times the
+    /// value of the bonuses ahead (≈ 0.2 at γ = 0.99), far below the error of a Q network whose
+    /// values are ~100. `1.0` makes F the plain progress Φ(s') − Φ(s): waiting earns nothing,
+    /// each voxel of progress pays ≈ 1 now, and Σ_t F still telescopes to Φ(s_T) − Φ(s_0)
+    /// undiscounted (docs/LEARN.md, "Shaping discount").
+    pub shaping_gamma: Option<f32>,
     /// ε-greedy start value (PyMARL default 1.0).
     pub epsilon_start: f32,
     /// Table 1: minimum exploration rate.
@@ -67,6 +75,13 @@ pub struct TrainConfig {
     /// Environments stepped in parallel by the rollout, each with one network call per step for
     /// all agents of all environments.
     pub n_envs: usize,
+    /// Episodes per sub-batch of an update (ours; 0 = one padded batch). The sampled batch is
+    /// sorted by episode length and cut into groups of this many episodes, each padded only to
+    /// its own longest episode ([`crate::replay::ReplayBuffer::sample_groups`]); the update is
+    /// the same as on the whole batch padded to its longest episode (tested), but the padding
+    /// is not computed. One 200-step timeout in a batch of 50-step episodes otherwise makes the
+    /// whole batch 200 steps long (docs/perf/learn.md).
+    pub update_group_episodes: usize,
     /// Learner updates per collected episode (fractional values accumulate: 0.25 = one update
     /// every four finished episodes).
     pub updates_per_episode: f64,
@@ -106,6 +121,7 @@ impl Default for TrainConfig {
             gamma: 0.99,
             buffer_episodes: 10_000,
             batch_episodes: 128,
+            shaping_gamma: None,
             epsilon_start: 1.0,
             epsilon_min: 0.01,
             epsilon_anneal_steps: 50_000,
@@ -114,6 +130,7 @@ impl Default for TrainConfig {
             grad_clip: 10.0,
             tau: 0.005,
             n_envs: 8,
+            update_group_episodes: 16,
             updates_per_episode: 0.25,
             eval_interval: 200,
             eval_count: 128,
@@ -168,6 +185,11 @@ impl TrainConfig {
         }
         if self.total_steps == 0 {
             return bad("total_steps", "must be positive");
+        }
+        if let Some(g) = self.shaping_gamma {
+            if !(0.0..=1.0).contains(&g) {
+                return bad("shaping_gamma", format!("must be in [0, 1], got {g}"));
+            }
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma", format!("{} is outside [0, 1]", self.gamma));
@@ -242,7 +264,7 @@ impl TrainConfig {
         let mut env = self.env.clone();
         env.world.map.dims = Dims::cube(self.grid);
         env.prior.enabled = self.algo.spec().prior;
-        env.reward.gamma = self.gamma;
+        env.reward.gamma = self.shaping_gamma.unwrap_or(self.gamma);
         env
     }
 
@@ -316,6 +338,10 @@ mod tests {
         assert_eq!(e.reward.gamma, 0.95);
         assert_eq!(e.max_steps, 50);
         assert!(TrainConfig::default().env_config().prior.enabled);
+        // The shaping discount follows γ unless set; 1.0 = the plain progress reward.
+        let c = TrainConfig::from_toml_str("gamma = 0.95\nshaping_gamma = 1.0\n", "t").unwrap();
+        assert_eq!(c.env_config().reward.gamma, 1.0);
+        assert!(TrainConfig::from_toml_str("shaping_gamma = 1.5\n", "t").is_err());
     }
 
     #[test]

@@ -168,6 +168,57 @@ impl QLearner {
 
     /// One gradient step on `batch` with learning rate `lr`.
     pub fn update(&mut self, batch: &EpisodeBatch, lr: f32) -> Result<UpdateStats, LearnError> {
+        self.update_groups(std::slice::from_ref(batch), lr)
+    }
+
+    /// One gradient step on the union of `groups` (the sub-batches of one sampled batch, see
+    /// [`crate::replay::ReplayBuffer::sample_groups`]). Every quantity of the update is per
+    /// episode (agent rows, mixer sequences, TD errors), so running the groups one after the
+    /// other, each padded only to its own longest episode, and weighting each group's loss by
+    /// its share of the real transitions gives the loss and gradient of the whole batch padded
+    /// to its longest episode, without computing the padding.
+    pub fn update_groups(
+        &mut self,
+        groups: &[EpisodeBatch],
+        lr: f32,
+    ) -> Result<UpdateStats, LearnError> {
+        if groups.is_empty() {
+            return Err(LearnError::Shape(
+                "an update needs at least one episode".into(),
+            ));
+        }
+        let total: f64 = groups
+            .iter()
+            .map(|g| g.mask.iter().map(|&m| m as f64).sum::<f64>())
+            .sum();
+        self.params.zero_grad();
+        let mut acc = GroupSums::default();
+        for g in groups {
+            let msum: f64 = g.mask.iter().map(|&m| m as f64).sum();
+            let weight = if total > 0.0 { msum / total } else { 0.0 };
+            self.accumulate(g, weight as f32, &mut acc)?;
+        }
+        let grad_norm = self.params.clip_grad_norm(self.grad_clip)?;
+        self.opt.step_with_lr(&mut self.params, lr)?;
+        self.target.soft_update_from(&self.params, self.tau)?;
+        self.updates += 1;
+        let msum = total.max(1.0);
+        Ok(UpdateStats {
+            loss: acc.loss as f32,
+            grad_norm,
+            q_tot_mean: (acc.q_tot / msum) as f32,
+            target_mean: (acc.target / msum) as f32,
+        })
+    }
+
+    /// Adds `weight ×` the loss gradient of `batch` to the parameter gradients and its
+    /// weighted loss and masked sums to `acc`.
+    fn accumulate(
+        &mut self,
+        batch: &EpisodeBatch,
+        weight: f32,
+        acc: &mut GroupSums,
+    ) -> Result<(), LearnError> {
         let s = batch.shape;
         if s.n_agents != self.dims.n_agents
             || s.obs_dim != self.dims.obs_dim
@@ -247,8 +298,10 @@ impl QLearner {
             .collect();
         let mut dq_tot = vec![0.0; t * b];
         let loss = td_loss(TdLoss::Mse, &q_tot, &y, &batch.mask, Some(&mut dq_tot))?;
+        if weight != 1.0 {
+            dq_tot.iter_mut().for_each(|d| *d *= weight);
+        }
 
-        self.params.zero_grad();
         let g = self.online.mixer.backward(&mut self.params, &dq_tot)?;
         let mut dq_all = vec![0.0; t1 * m * a];
         for k in 0..t * m {
@@ -265,20 +318,28 @@ impl QLearner {
             &dq_all,
             dh_all.as_deref(),
         )?;
-        let grad_norm = self.params.clip_grad_norm(self.grad_clip)?;
-        self.opt.step_with_lr(&mut self.params, lr)?;
-        self.target.soft_update_from(&self.params, self.tau)?;
-        self.updates += 1;
-
-        let msum: f32 = batch.mask.iter().sum::<f32>().max(1.0);
-        let mean = |v: &[f32]| v.iter().zip(&batch.mask).map(|(x, m)| x * m).sum::<f32>() / msum;
-        Ok(UpdateStats {
-            loss,
-            grad_norm,
-            q_tot_mean: mean(&q_tot),
-            target_mean: mean(&y),
-        })
+        let masked = |v: &[f32]| {
+            v.iter()
+                .zip(&batch.mask)
+                .map(|(x, m)| (x * m) as f64)
+                .sum::<f64>()
+        };
+        acc.loss += loss as f64 * weight as f64;
+        acc.q_tot += masked(&q_tot);
+        acc.target += masked(&y);
+        Ok(())
     }
+}
+
+/// Running sums of [`QLearner::update_groups`] over its groups.
+#[derive(Default)]
+struct GroupSums {
+    /// Σ_groups weight · loss.
+    loss: f64,
+    /// Σ mask · Q_tot.
+    q_tot: f64,
+    /// Σ mask · y.
+    target: f64,
 }
 
 #[cfg(test)]
@@ -373,6 +434,103 @@ mod tests {
                     let row = &q[i * 7..(i + 1) * 7];
                     let best = (0..7).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap();
                     assert_eq!(best, want[i], "{algo}: step {t} agent {i} q {row:?}");
+                }
+            }
+        }
+    }
+
+    /// An episode of random length 1..=6 with random observations, states, actions and
+    /// rewards (terminated or truncated at random).
+    fn random_episode(rng: &mut ChaCha8Rng, n: usize, od: usize, sd: usize) -> Episode {
+        let len = rng.gen_range(1..=6);
+        Episode {
+            len,
+            obs: (0..(len + 1) * n * od)
+                .map(|_| rng.gen_range(-1.0..1.0))
+                .collect(),
+            state: (0..(len + 1) * sd)
+                .map(|_| rng.gen_range(-1.0..1.0))
+                .collect(),
+            avail: (0..(len + 1) * n * N_ACTIONS)
+                .map(|k| u8::from(k % N_ACTIONS == 6 || rng.gen_bool(0.7)))
+                .collect(),
+            actions: (0..len * n).map(|_| rng.gen_range(0..7)).collect(),
+            reward: (0..len).map(|_| rng.gen_range(-1.0..1.0)).collect(),
+            terminated: rng.gen_bool(0.5),
+        }
+    }
+
+    #[test]
+    fn grouped_updates_equal_the_padded_batch_for_every_variant() {
+        let (n, od, sd) = (3, 9, 5);
+        let shape = EpisodeShape {
+            n_agents: n,
+            obs_dim: od,
+            state_dim: sd,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut buf = ReplayBuffer::new(64, shape);
+        for _ in 0..64 {
+            buf.push(random_episode(&mut rng, n, od, sd)).unwrap();
+        }
+        let dims = NetDims {
+            n_agents: n,
+            obs_dim: od,
+            state_dim: sd,
+        };
+        for algo in Algo::ALL {
+            let cfg = TrainConfig {
+                algo,
+                lstm_hidden: 8,
+                fc_hidden: 8,
+                gru_hidden: 8,
+                qmix_embed: 4,
+                hypernet_hidden: 4,
+                ..TrainConfig::default()
+            };
+            let mut whole = QLearner::new(algo.spec(), dims, &cfg, 3).unwrap();
+            let mut grouped = QLearner::new(algo.spec(), dims, &cfg, 3).unwrap();
+            for round in 0..3u64 {
+                let single = buf
+                    .sample_groups(24, 0, &mut ChaCha8Rng::seed_from_u64(round))
+                    .unwrap();
+                let groups = buf
+                    .sample_groups(24, 5, &mut ChaCha8Rng::seed_from_u64(round))
+                    .unwrap();
+                assert_eq!(single.len(), 1);
+                assert_eq!(groups.len(), 5);
+                // Same episodes: the same transitions, rewards and sums.
+                let count =
+                    |v: &[EpisodeBatch]| v.iter().map(|g| g.mask.iter().sum::<f32>()).sum::<f32>();
+                assert_eq!(count(&single), count(&groups));
+                assert!(groups.windows(2).all(|w| w[0].t_max >= w[1].t_max));
+                let a = whole.update_groups(&single, cfg.lr).unwrap();
+                let b = grouped.update_groups(&groups, cfg.lr).unwrap();
+                let close = |x: f32, y: f32| (x - y).abs() <= 1e-5 * (1.0 + x.abs().max(y.abs()));
+                assert!(
+                    close(a.loss, b.loss),
+                    "{algo} round {round}: loss {} vs {}",
+                    a.loss,
+                    b.loss
+                );
+                assert!(
+                    close(a.grad_norm, b.grad_norm),
+                    "{algo}: grad norm {} vs {}",
+                    a.grad_norm,
+                    b.grad_norm
+                );
+                assert!(close(a.q_tot_mean, b.q_tot_mean) && close(a.target_mean, b.target_mean));
+                for (k, (x, y)) in whole
+                    .params
+                    .grads()
+                    .iter()
+                    .zip(grouped.params.grads())
+                    .enumerate()
+                {
+                    assert!(
+                        (x - y).abs() <= 1e-5 * (1.0 + x.abs()),
+                        "{algo}: grad {k}: {x} vs {y}"
+                    );
                 }
             }
         }

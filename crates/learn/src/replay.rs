@@ -197,6 +197,35 @@ impl ReplayBuffer {
         Some(EpisodeBatch::from_episodes(&chosen, self.shape))
     }
 
+    /// Samples `batch` distinct episodes exactly like [`ReplayBuffer::sample`] (same draws
+    /// from `rng`) and returns them as sub-batches of at most `group` episodes of similar
+    /// length: sorted by length (longest first, ties in draw order), then cut into consecutive
+    /// groups, each padded only to its own longest episode. `group == 0` or `group >= batch`
+    /// gives the single padded batch of [`ReplayBuffer::sample`]. For
+    /// [`crate::q_learner::QLearner::update_groups`], which gives the same update either way.
+    pub fn sample_groups<R: Rng>(
+        &self,
+        batch: usize,
+        group: usize,
+        rng: &mut R,
+    ) -> Option<Vec<EpisodeBatch>> {
+        if batch == 0 || self.episodes.len() < batch {
+            return None;
+        }
+        let idx = rand::seq::index::sample(rng, self.episodes.len(), batch);
+        let mut chosen: Vec<&Episode> = idx.iter().map(|i| &self.episodes[i]).collect();
+        if group == 0 || group >= batch {
+            return Some(vec![EpisodeBatch::from_episodes(&chosen, self.shape)]);
+        }
+        chosen.sort_by_key(|e| std::cmp::Reverse(e.len));
+        Some(
+            chosen
+                .chunks(group)
+                .map(|c| EpisodeBatch::from_episodes(c, self.shape))
+                .collect(),
+        )
+    }
+
     /// Serialises the whole buffer (for exact resume) in a little-endian binary layout.
     pub fn write_to<W: Write>(&self, w: &mut W) -> std::io::Result<()> {
         let s = self.shape;

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! loop:  rollout.step (one network call, n_envs transitions)  →  finished episodes → replay
-//!        every 1/updates_per_episode episodes: replay.sample → learner.update
+//!        every 1/updates_per_episode episodes: replay.sample_groups → learner.update_groups
 //!        every eval_interval env steps: evaluator.run → metrics.csv row (+ best checkpoint)
 //!        every checkpoint_interval env steps, on stop and at the end: last checkpoint
 //! ```
@@ -209,10 +209,13 @@ impl Trainer {
                     self.state.update_credit -= 1.0;
                     // Updates owed before the buffer holds a batch are dropped (PyMARL waits
                     // for `batch_size` episodes the same way).
-                    if let Some(batch) = self.replay.sample(self.cfg.batch_episodes, &mut self.rng)
-                    {
+                    if let Some(groups) = self.replay.sample_groups(
+                        self.cfg.batch_episodes,
+                        self.cfg.update_group_episodes,
+                        &mut self.rng,
+                    ) {
                         let lr = self.cfg.lr_at(self.state.env_steps);
-                        let s = self.learner.update(&batch, lr)?;
+                        let s = self.learner.update_groups(&groups, lr)?;
                         self.last_loss = s.loss;
                         self.state.loss_sum += s.loss as f64;
                         self.state.loss_count += 1;

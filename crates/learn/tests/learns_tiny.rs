@@ -2,10 +2,8 @@
 //! steps) must end with a greedy success rate on the held-out evaluation suite far above a
 //! uniformly random policy's on the same suite. The whole pipeline runs: training-map stream,
 //! rollout, replay, learner, batched evaluation, run directory, checkpoints, and
-//! `evaluate_checkpoint` on the best weights. A second test trains No-iLSTM on two UAVs with
-//! `experiments/tiny2.toml` (sum shaping, arrival bonus 10), the multi-agent path end to end;
-//! PGL-QMIX itself does not learn two UAVs with that reward yet (docs/LEARN.md, "6³ world, two
-//! UAVs").
+//! `evaluate_checkpoint` on the best weights. A second test trains PGL-QMIX on two UAVs with
+//! `experiments/tiny2.toml`, the multi-agent path end to end.
 
 use std::sync::atomic::AtomicBool;
 
@@ -102,12 +100,12 @@ fn pgl_qmix_learns_a_tiny_world() {
 const TINY2: &str = include_str!("../../../experiments/tiny2.toml");
 
 #[test]
-fn no_ilstm_learns_two_uavs_with_sum_shaping() {
+fn pgl_qmix_learns_two_uavs() {
     let mut cfg = TrainConfig::from_toml_str(TINY2, "experiments/tiny2.toml").unwrap();
     assert_eq!(cfg.env.world.scenario.n_uavs, 2);
-    cfg.algo = "no-ilstm".parse().unwrap();
-    // The first half of the experiment's 60,000 steps keeps the test near a minute.
-    cfg.total_steps = 30_000;
+    assert_eq!(cfg.algo, "pgl-qmix".parse().unwrap());
+    // The first 6,000 of the experiment's 8,000 steps keep the test well under a minute.
+    cfg.total_steps = 6_000;
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("run");
     let mut trainer = Trainer::create(&cfg, &root).unwrap();
@@ -124,11 +122,17 @@ fn no_ilstm_learns_two_uavs_with_sum_shaping() {
     for r in read_metrics(&root).unwrap() {
         eprintln!("{}", r.to_csv());
     }
-    // Seeds 3, 4, 5 end at 20-23% (docs/LEARN.md); random succeeds on about none of the maps.
-    // The bar is half of that, so the test checks "learns", not a tuned figure.
+    // Seed 3 ends at 98.4% (experiments/tiny2.toml); random succeeds on none of the 64 maps.
+    // The bar is well below that, so the test checks "learns", not a tuned figure.
     assert!(
-        last.eval_success_rate >= (random + 0.08).max(0.10),
+        last.eval_success_rate >= (random + 0.5).max(0.6),
         "final two-UAV greedy success {:.3} vs random {random:.3}",
         last.eval_success_rate
     );
+    // The best checkpoint re-evaluates to its recorded success (two UAVs: batched evaluation
+    // with episodes ending at different steps).
+    let best = summary.best_eval.clone().unwrap();
+    let (r, file) = evaluate_checkpoint(&root, None).unwrap();
+    assert_eq!(file.episodes.len(), cfg.eval_count);
+    assert!((r.success_rate - best.eval_success_rate).abs() < 1e-4);
 }
