@@ -34,6 +34,12 @@ pub struct EnvConfig {
     /// masks moves into unpathable terrain; the paper does not say. False: the agents must learn
     /// it from the clearance features, and a blocked move is a collision.
     pub mask_blocked_moves: bool,
+    /// Write the straight-line target offset and distance features of the observation (ours;
+    /// default true). False leaves those four floats zero (same layout): the agent still has
+    /// its own and its target's positions (the paper's observation) and the prior, but no
+    /// ready-made straight-line direction, which competes with the prior where the path
+    /// detours (docs/ENV.md, "Observation").
+    pub target_offset: bool,
     /// Training maps: size of the cached pool of instances (see `batch.rs`; default 128).
     pub train_pool_size: usize,
     /// Training maps: one pool slot is replaced by a fresh instance every this many
@@ -56,6 +62,7 @@ impl Default for EnvConfig {
             prior: PriorConfig::default(),
             reward: RewardConfig::default(),
             mask_blocked_moves: true,
+            target_offset: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
         }
@@ -204,9 +211,12 @@ pub struct RewardConfig {
     /// Which distance d_i Φ reads: `euclidean` (the paper) or `geodesic` (moves through free
     /// space; default). See [`ShapingDistance`].
     pub shaping_distance: ShapingDistance,
-    /// Coefficient of the soft obstacle penalty ρ_o (default 0.5).
+    /// Coefficient of the soft obstacle penalty ρ_o (default 0.1). It must stay below the
+    /// value of flying on (about (1 − γ) times the bonuses ahead, ≈ 0.1–0.2): at 0.5 a UAV
+    /// whose route hugs an obstacle or the ground earned more by hovering in the open
+    /// (docs/LEARN.md, "What made it learn").
     pub obstacle_penalty: f32,
-    /// Coefficient of the soft inter-UAV penalty ρ_u (default 0.5).
+    /// Coefficient of the soft inter-UAV penalty ρ_u (default 0.1, as `obstacle_penalty`).
     pub uav_penalty: f32,
     /// Margin of the soft penalties, in voxels (default 2). The paper normalises by d_min, but
     /// with d_min = 1 every legal voxel has distance >= 1 and ρ would always be 0; this margin
@@ -234,8 +244,8 @@ impl Default for RewardConfig {
             shaping_scale: 1.0,
             shaping_aggregate: ShapingAggregate::Sum,
             shaping_distance: ShapingDistance::Geodesic,
-            obstacle_penalty: 0.5,
-            uav_penalty: 0.5,
+            obstacle_penalty: 0.1,
+            uav_penalty: 0.1,
             safety_margin: 2.0,
             arrival_bonus: 2.0,
             success_bonus: 10.0,

@@ -147,9 +147,13 @@ impl Env {
             for k in 0..3 {
                 o[l.pos + k] = pa[k] / ext[k];
                 o[l.target + k] = ta[k] / ext[k];
-                o[l.rel_target + k] = (ta[k] - pa[k]) / max_ext;
             }
-            o[l.target_dist] = p.dist(tg) / diag;
+            if self.cfg.target_offset {
+                for k in 0..3 {
+                    o[l.rel_target + k] = (ta[k] - pa[k]) / max_ext;
+                }
+                o[l.target_dist] = p.dist(tg) / diag;
+            }
             o[l.arrived] = f32::from(u8::from(self.arrived[i]));
             o[l.obstacle_dist] = self.inst.distance.get(p).min(r) / r;
             // Rays along the six moves on flat indices: `room` voxels remain inside the grid

@@ -167,8 +167,8 @@ mod tests {
             ..quiet(1.0, 1.0)
         };
         let t = reward_terms(&cfg, &m);
-        assert_eq!(t.obstacle, -0.25);
-        assert_eq!(t.uav, -0.5);
+        assert_eq!(t.obstacle, -0.05);
+        assert_eq!(t.uav, -0.1);
         assert_eq!(t.arrival, 4.0);
         assert_eq!(t.success, 10.0);
         assert_eq!(t.collision, -5.0);

@@ -1,5 +1,12 @@
-//! Prints the greedy Q-values of one UAV along one evaluation episode (a debugging aid):
-//! `cargo run --release -p pgl-learn --example qtrace -- <checkpoint dir> <instance> <uav> [from_step]`.
+//! Prints the greedy Q-values of one UAV along one evaluation episode of a checkpoint's suite
+//! (a debugging aid; docs/LEARN.md, "What made it learn"):
+//!
+//! ```text
+//! cargo run --release -p pgl-learn --example qtrace -- <checkpoint dir> <map> <uav> [from_step]
+//! ```
+//!
+//! One line per step from `from_step` on (16 steps): position, chosen action, the seven Q values
+//! (action order +x, −x, +y, −y, +z, −z, stay), the available actions and the first prior entry.
 
 use std::path::Path;
 
@@ -9,6 +16,9 @@ use pgl_learn::replay::N_ACTIONS;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
+    if args.len() < 4 {
+        return Err("usage: qtrace <checkpoint dir> <map> <uav> [from_step]".into());
+    }
     let dir = Path::new(&args[1]);
     let inst: usize = args[2].parse()?;
     let uav: usize = args[3].parse()?;
@@ -22,7 +32,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         env_cfg.world.clone(),
     );
     let instances = suite.instances()?;
-    let mut env = pgl_env::BatchEnv::new_eval(&env_cfg, vec![instances[inst].clone()])?;
+    let Some(instance) = instances.get(inst) else {
+        return Err(format!("map {inst} is not in the {}-map suite", instances.len()).into());
+    };
+    let mut env = pgl_env::BatchEnv::new_eval(&env_cfg, vec![instance.clone()])?;
+    if uav >= env.n_agents() {
+        return Err(format!("uav {uav}: the suite has {} UAVs", env.n_agents()).into());
+    }
+    let l = *env.layout();
     let dims = NetDims {
         n_agents: env.n_agents(),
         obs_dim: env.obs_dim(),
@@ -45,8 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         if t >= from {
             let o = &obs[uav * od..(uav + 1) * od];
-            let prior = &o[od - 40..];
-            let first: Vec<f32> = prior[..5]
+            let first: Vec<f32> = o[l.prior..(l.prior + 5).min(od)]
                 .iter()
                 .map(|v| (v * 100.0).round() / 100.0)
                 .collect();

@@ -46,14 +46,17 @@ pub struct TrainConfig {
     pub buffer_episodes: usize,
     /// Table 1: batch size, counted in whole episodes.
     pub batch_episodes: usize,
-    /// Discount of the reward's shaping term F = γ_F Φ(s') − Φ(s) (ours; `None` = the
-    /// learner's `gamma`). With the learner's γ the shaping is potential-based and changes no
+    /// Discount γ_F of the reward's shaping term F = γ_F Φ(s') − Φ(s) (ours; default 1.0).
+    /// Set it equal to `gamma` (0.99) for the strictly policy-invariant form. With the learner's γ the shaping is potential-based and changes no
     /// action gap: the advantage of flying on over waiting a step stays about (1 − γ) times the
     /// value of the bonuses ahead (≈ 0.2 at γ = 0.99), far below the error of a Q network whose
     /// values are ~100. `1.0` makes F the plain progress Φ(s') − Φ(s): waiting earns nothing,
     /// each voxel of progress pays ≈ 1 now, and Σ_t F still telescopes to Φ(s_T) − Φ(s_0)
-    /// undiscounted (docs/LEARN.md, "Shaping discount").
-    pub shaping_gamma: Option<f32>,
+    /// undiscounted, so a run's reported (undiscounted) return ranks policies as their
+    /// success does; with the learner's γ a UAV hovering for 200 steps collects
+    /// 200·(1 − γ)·Σ_i d_i ≈ 2·Σ_i d_i, more than a successful flight's Σ_i d_i (docs/LEARN.md,
+    /// "What made it learn").
+    pub shaping_gamma: f32,
     /// ε-greedy start value (PyMARL default 1.0).
     pub epsilon_start: f32,
     /// Table 1: minimum exploration rate.
@@ -121,7 +124,7 @@ impl Default for TrainConfig {
             gamma: 0.99,
             buffer_episodes: 10_000,
             batch_episodes: 128,
-            shaping_gamma: None,
+            shaping_gamma: 1.0,
             epsilon_start: 1.0,
             epsilon_min: 0.01,
             epsilon_anneal_steps: 50_000,
@@ -131,7 +134,7 @@ impl Default for TrainConfig {
             tau: 0.005,
             n_envs: 8,
             update_group_episodes: 16,
-            updates_per_episode: 0.25,
+            updates_per_episode: 0.5,
             eval_interval: 200,
             eval_count: 128,
             eval_seed: 7,
@@ -186,10 +189,11 @@ impl TrainConfig {
         if self.total_steps == 0 {
             return bad("total_steps", "must be positive");
         }
-        if let Some(g) = self.shaping_gamma {
-            if !(0.0..=1.0).contains(&g) {
-                return bad("shaping_gamma", format!("must be in [0, 1], got {g}"));
-            }
+        if !(0.0..=1.0).contains(&self.shaping_gamma) {
+            return bad(
+                "shaping_gamma",
+                format!("must be in [0, 1], got {}", self.shaping_gamma),
+            );
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma", format!("{} is outside [0, 1]", self.gamma));
@@ -264,7 +268,7 @@ impl TrainConfig {
         let mut env = self.env.clone();
         env.world.map.dims = Dims::cube(self.grid);
         env.prior.enabled = self.algo.spec().prior;
-        env.reward.gamma = self.shaping_gamma.unwrap_or(self.gamma);
+        env.reward.gamma = self.shaping_gamma;
         env
     }
 
@@ -328,7 +332,7 @@ mod tests {
     #[test]
     fn env_config_follows_grid_algo_and_gamma() {
         let c = TrainConfig::from_toml_str(
-            "algo = \"no-prior\"\ngrid = 30\ngamma = 0.95\n[env]\nmax_steps = 50\n",
+            "algo = \"no-prior\"\ngrid = 30\ngamma = 0.95\nshaping_gamma = 0.95\n[env]\nmax_steps = 50\n",
             "t",
         )
         .unwrap();
@@ -338,10 +342,33 @@ mod tests {
         assert_eq!(e.reward.gamma, 0.95);
         assert_eq!(e.max_steps, 50);
         assert!(TrainConfig::default().env_config().prior.enabled);
-        // The shaping discount follows γ unless set; 1.0 = the plain progress reward.
-        let c = TrainConfig::from_toml_str("gamma = 0.95\nshaping_gamma = 1.0\n", "t").unwrap();
+        // The shaping discount is its own field (default 1.0, the plain progress reward).
+        let c = TrainConfig::from_toml_str("gamma = 0.95\n", "t").unwrap();
         assert_eq!(c.env_config().reward.gamma, 1.0);
         assert!(TrainConfig::from_toml_str("shaping_gamma = 1.5\n", "t").is_err());
+    }
+
+    #[test]
+    fn every_experiment_file_loads() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let text = std::fs::read_to_string(&path).unwrap();
+                TrainConfig::from_toml_str(&text, &path.display().to_string())
+                    .unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 6, "found {n} experiment files in {}", dir.display());
+        // The paper's environment really switches our additions off.
+        let text = std::fs::read_to_string(dir.join("paper_env_20.toml")).unwrap();
+        let e = TrainConfig::from_toml_str(&text, "paper_env_20")
+            .unwrap()
+            .env_config();
+        assert!(!e.mask_blocked_moves && !e.prior.replan_when_lost && !e.prior.move_hint);
+        assert_eq!(e.reward.gamma, 0.99);
     }
 
     #[test]
