@@ -79,6 +79,13 @@ fn main() {
         }),
         None,
     );
+    report(
+        "target_fields 40^3 (4 BFS)",
+        time(secs, || {
+            std::hint::black_box(pgl_env::world::target_fields(&inst.grid, &inst.scenario));
+        }),
+        None,
+    );
     const B: usize = 128;
     for size in [20usize, 30, 40] {
         // Pure stepping: hovering UAVs, no time limit and no pool refresh, so no resets and

@@ -50,24 +50,35 @@ pub fn first_ahead(path: &[Pos], p: Pos) -> usize {
     }
 }
 
+/// The nodes of a 6-connected `path` from index `from` on that lie within L∞ distance `big_r`
+/// of `p`, with their indices. A node at L∞ distance `D > big_r` is followed by at least
+/// `D − big_r` nodes that are not within reach either, so those stretches are skipped.
+fn near_nodes(
+    path: &[Pos],
+    p: Pos,
+    big_r: i32,
+    from: usize,
+) -> impl Iterator<Item = (usize, Pos)> + '_ {
+    let mut j = from;
+    std::iter::from_fn(move || {
+        while j < path.len() {
+            let d = linf(path[j], p);
+            if d > big_r {
+                j += (d - big_r) as usize;
+                continue;
+            }
+            j += 1;
+            return Some((j - 1, path[j - 1]));
+        }
+        None
+    })
+}
+
 /// Whether any node of `path` lies within Euclidean distance `r_o` of `p` (a non-empty visible
 /// segment Ω). Same stretch skipping as [`write_prior`]; the path must be 6-connected.
 pub fn any_visible(path: &[Pos], p: Pos, r_o: f32) -> bool {
     let r2 = r_o * r_o;
-    let big_r = r_o.floor() as i32;
-    let mut j = 0;
-    while j < path.len() {
-        let d = linf(path[j], p);
-        if d > big_r {
-            j += (d - big_r) as usize;
-            continue;
-        }
-        if path[j].dist2(p) as f32 <= r2 {
-            return true;
-        }
-        j += 1;
-    }
-    false
+    near_nodes(path, p, r_o.floor() as i32, 0).any(|(_, q)| q.dist2(p) as f32 <= r2)
 }
 
 /// Everything the prior of one UAV needs at one step.
@@ -116,18 +127,11 @@ pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
     // Nearest node (ties: the later one) among the nodes within L∞ ≤ ⌊r_o⌋, which contain
     // every node within Euclidean r_o. None there: nothing is visible.
     let mut best: Option<(usize, i64)> = None;
-    let mut j = 0;
-    while j < path.len() {
-        let d = linf(path[j], p);
-        if d > big_r {
-            j += (d - big_r) as usize;
-            continue;
-        }
-        let d2 = path[j].dist2(p);
+    for (j, q) in near_nodes(path, p, big_r, 0) {
+        let d2 = q.dist2(p);
         if best.is_none_or(|(_, b)| d2 <= b) {
             best = Some((j, d2));
         }
-        j += 1;
     }
     let Some((nearest, nearest_d2)) = best else {
         return 0;
@@ -154,15 +158,10 @@ pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
         }
     }
     let mut k = 0;
-    let mut j = start;
-    while j < path.len() && k < k_max {
-        let node = path[j];
-        let d = linf(node, p);
-        if d > big_r {
-            j += (d - big_r) as usize;
-            continue;
+    for (_, node) in near_nodes(path, p, big_r, start) {
+        if k == k_max {
+            break;
         }
-        j += 1;
         let d2 = node.dist2(p) as f32;
         if d2 > r2 {
             continue;

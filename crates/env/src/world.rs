@@ -144,7 +144,7 @@ pub fn target_fields(grid: &Grid, scenario: &Scenario) -> Vec<Vec<u32>> {
     scenario
         .targets
         .iter()
-        .map(|&t| crate::astar::bfs_distances(grid, t))
+        .map(|&t| crate::astar::bfs_field(grid, t))
         .collect()
 }
 

@@ -122,7 +122,7 @@ fn pgl_qmix_learns_two_uavs() {
     for r in read_metrics(&root).unwrap() {
         eprintln!("{}", r.to_csv());
     }
-    // Seed 3 ends at 98.4% (experiments/tiny2.toml); random succeeds on none of the 64 maps.
+    // Seed 3 reaches 96.9% (experiments/tiny2.toml); random succeeds on none of the 64 maps.
     // The bar is well below that, so the test checks "learns", not a tuned figure.
     assert!(
         last.eval_success_rate >= (random + 0.5).max(0.6),
