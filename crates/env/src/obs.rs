@@ -24,7 +24,7 @@
 //! flight/max_steps]` (13 floats, same normalisations), then `t / max_steps`.
 
 use crate::env::{Env, NO_ACTION};
-use crate::grid::Action;
+use crate::grid::{Action, Dims};
 use crate::prior::{write_prior, PriorInput, PRIOR_ENTRY};
 
 /// Number of floats of the per-UAV part of the state.
@@ -118,6 +118,29 @@ impl ObsLayout {
     }
 }
 
+/// The normalisers of the position features (see the module table): the per-axis extent
+/// `max(n_a − 1, 1)`, the largest of them, and the grid diagonal.
+struct Extents {
+    ext: [f32; 3],
+    max_ext: f32,
+    diag: f32,
+}
+
+impl Extents {
+    fn of(d: Dims) -> Self {
+        let ext = [
+            (d.nx.max(2) - 1) as f32,
+            (d.ny.max(2) - 1) as f32,
+            (d.nz.max(2) - 1) as f32,
+        ];
+        Self {
+            ext,
+            max_ext: ext[0].max(ext[1]).max(ext[2]),
+            diag: (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt(),
+        }
+    }
+}
+
 impl Env {
     /// Writes the observations of all agents, `[N, obs_dim]`, into `out`.
     pub fn write_obs(&self, out: &mut [f32]) {
@@ -125,13 +148,7 @@ impl Env {
         let od = l.obs_dim;
         let n = self.pos.len();
         let d = self.inst.dims();
-        let ext = [
-            (d.nx.max(2) - 1) as f32,
-            (d.ny.max(2) - 1) as f32,
-            (d.nz.max(2) - 1) as f32,
-        ];
-        let max_ext = ext[0].max(ext[1]).max(ext[2]);
-        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let Extents { ext, max_ext, diag } = Extents::of(d);
         let r = self.cfg.perception_radius;
         let r2 = r * r;
         let rays = r.floor() as i32;
@@ -235,13 +252,7 @@ impl Env {
     /// Writes the global state `[state_dim]` into `out`.
     pub fn write_state(&self, out: &mut [f32]) {
         let d = self.inst.dims();
-        let ext = [
-            (d.nx.max(2) - 1) as f32,
-            (d.ny.max(2) - 1) as f32,
-            (d.nz.max(2) - 1) as f32,
-        ];
-        let max_ext = ext[0].max(ext[1]).max(ext[2]);
-        let diag = (ext[0] * ext[0] + ext[1] * ext[1] + ext[2] * ext[2]).sqrt();
+        let Extents { ext, max_ext, diag } = Extents::of(d);
         let r = self.cfg.perception_radius;
         let steps = self.cfg.max_steps as f32;
         let sc = &self.inst.scenario;

@@ -187,14 +187,14 @@ impl QLearner {
                 "an update needs at least one episode".into(),
             ));
         }
-        let total: f64 = groups
+        let msums: Vec<f64> = groups
             .iter()
             .map(|g| g.mask.iter().map(|&m| m as f64).sum::<f64>())
-            .sum();
+            .collect();
+        let total: f64 = msums.iter().sum();
         self.params.zero_grad();
         let mut acc = GroupSums::default();
-        for g in groups {
-            let msum: f64 = g.mask.iter().map(|&m| m as f64).sum();
+        for (g, msum) in groups.iter().zip(msums) {
             let weight = if total > 0.0 { msum / total } else { 0.0 };
             self.accumulate(g, weight as f32, &mut acc)?;
         }

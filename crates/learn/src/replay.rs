@@ -189,12 +189,7 @@ impl ReplayBuffer {
 
     /// Samples `batch` distinct episodes uniformly, or `None` while fewer are stored.
     pub fn sample<R: Rng>(&self, batch: usize, rng: &mut R) -> Option<EpisodeBatch> {
-        if batch == 0 || self.episodes.len() < batch {
-            return None;
-        }
-        let idx = rand::seq::index::sample(rng, self.episodes.len(), batch);
-        let chosen: Vec<&Episode> = idx.iter().map(|i| &self.episodes[i]).collect();
-        Some(EpisodeBatch::from_episodes(&chosen, self.shape))
+        self.sample_groups(batch, 0, rng)?.pop()
     }
 
     /// Samples `batch` distinct episodes exactly like [`ReplayBuffer::sample`] (same draws

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{check_len, NnError, Result};
 use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
 use crate::kernels::{sigmoid_approx, tanh_approx};
-use crate::lstm::{accumulate_cell_grads, apply_row_mask, grow};
+use crate::lstm::{accumulate_cell_grads, apply_row_mask, grow, with_step_packs};
 use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
 
@@ -325,50 +325,46 @@ impl Gru {
         let (xg, rest) = scratch.split_at_mut(batch * g);
         let (hg, hprev) = rest.split_at_mut(batch * g);
         let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
-        STEP_PACKS.with(|cell| {
-            let mut packs = cell.borrow_mut();
-            let (p_ih, p_hh) = &mut *packs;
-            p_ih.pack(din, g, ps.value(self.weight_ih), Trans::Yes);
-            p_hh.pack(hs, g, ps.value(self.weight_hh), Trans::Yes);
-            let (p_ih, p_hh) = (&*p_ih, &*p_hh);
-            let (xs, hgs, hps, hsh) = (
-                Shared::new(xg),
-                Shared::new(hg),
-                Shared::new(hprev),
-                Shared::new(h),
-            );
-            for_row_blocks(batch, 64, |b0, b1| {
-                let nb = b1 - b0;
-                // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
-                let (xr, hr, hp, ho) = unsafe {
-                    (
-                        xs.slice(b0 * g, nb * g),
-                        hgs.slice(b0 * g, nb * g),
-                        hps.slice(b0 * hs, nb * hs),
-                        hsh.slice(b0 * hs, nb * hs),
-                    )
-                };
-                for row in xr.chunks_exact_mut(g) {
-                    row.copy_from_slice(bi);
-                }
-                for row in hr.chunks_exact_mut(g) {
-                    row.copy_from_slice(bh);
-                }
-                sgemm_packed(nb, 1.0, &x[b0 * din..b1 * din], Trans::No, p_ih, 1.0, xr);
-                sgemm_packed(nb, 1.0, ho, Trans::No, p_hh, 1.0, hr);
-                // The pointwise kernel reads h_prev while writing h: keep a copy of the old state.
-                hp.copy_from_slice(ho);
-                gru_pointwise(hs, xr, hr, hp, ho);
-            });
-        });
+        with_step_packs(
+            ps,
+            [self.weight_ih, self.weight_hh],
+            din,
+            hs,
+            g,
+            |p_ih, p_hh| {
+                let (xs, hgs, hps, hsh) = (
+                    Shared::new(xg),
+                    Shared::new(hg),
+                    Shared::new(hprev),
+                    Shared::new(h),
+                );
+                for_row_blocks(batch, 64, |b0, b1| {
+                    let nb = b1 - b0;
+                    // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
+                    let (xr, hr, hp, ho) = unsafe {
+                        (
+                            xs.slice(b0 * g, nb * g),
+                            hgs.slice(b0 * g, nb * g),
+                            hps.slice(b0 * hs, nb * hs),
+                            hsh.slice(b0 * hs, nb * hs),
+                        )
+                    };
+                    for row in xr.chunks_exact_mut(g) {
+                        row.copy_from_slice(bi);
+                    }
+                    for row in hr.chunks_exact_mut(g) {
+                        row.copy_from_slice(bh);
+                    }
+                    sgemm_packed(nb, 1.0, &x[b0 * din..b1 * din], Trans::No, p_ih, 1.0, xr);
+                    sgemm_packed(nb, 1.0, ho, Trans::No, p_hh, 1.0, hr);
+                    // The pointwise kernel reads h_prev while writing h: keep a copy of the old state.
+                    hp.copy_from_slice(ho);
+                    gru_pointwise(hs, xr, hr, hp, ho);
+                });
+            },
+        );
         Ok(())
     }
-}
-
-thread_local! {
-    /// `W_ihᵀ` and `W_hhᵀ` packed by [`Gru::step`]; kept to reuse the allocation.
-    static STEP_PACKS: std::cell::RefCell<(PackedB, PackedB)> =
-        std::cell::RefCell::new((PackedB::default(), PackedB::default()));
 }
 
 /// Pointwise GRU step over `B` rows: `gates [B, 3H]` holds input projections and is overwritten

@@ -413,48 +413,71 @@ impl Lstm {
         grow(scratch, batch * (g + hs));
         let (gates, tanh_c) = scratch.split_at_mut(batch * g);
         let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
-        STEP_PACKS.with(|cell| {
-            let mut packs = cell.borrow_mut();
-            let (p_ih, p_hh) = &mut *packs;
-            p_ih.pack(din, g, ps.value(self.weight_ih), Trans::Yes);
-            p_hh.pack(hs, g, ps.value(self.weight_hh), Trans::Yes);
-            let (p_ih, p_hh) = (&*p_ih, &*p_hh);
-            let (gs, tcs, hsh, csh) = (
-                Shared::new(gates),
-                Shared::new(tanh_c),
-                Shared::new(h),
-                Shared::new(c),
-            );
-            for_row_blocks(batch, 64, |b0, b1| {
-                let nb = b1 - b0;
-                // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
-                let (gt, tc, hr, cr) = unsafe {
-                    (
-                        gs.slice(b0 * g, nb * g),
-                        tcs.slice(b0 * hs, nb * hs),
-                        hsh.slice(b0 * hs, nb * hs),
-                        csh.slice(b0 * hs, nb * hs),
-                    )
-                };
-                for row in gt.chunks_exact_mut(g) {
-                    for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
-                        *o = a + b;
+        with_step_packs(
+            ps,
+            [self.weight_ih, self.weight_hh],
+            din,
+            hs,
+            g,
+            |p_ih, p_hh| {
+                let (gs, tcs, hsh, csh) = (
+                    Shared::new(gates),
+                    Shared::new(tanh_c),
+                    Shared::new(h),
+                    Shared::new(c),
+                );
+                for_row_blocks(batch, 64, |b0, b1| {
+                    let nb = b1 - b0;
+                    // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
+                    let (gt, tc, hr, cr) = unsafe {
+                        (
+                            gs.slice(b0 * g, nb * g),
+                            tcs.slice(b0 * hs, nb * hs),
+                            hsh.slice(b0 * hs, nb * hs),
+                            csh.slice(b0 * hs, nb * hs),
+                        )
+                    };
+                    for row in gt.chunks_exact_mut(g) {
+                        for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
+                            *o = a + b;
+                        }
                     }
-                }
-                let xr = &x[b0 * din..b1 * din];
-                sgemm_packed(nb, 1.0, xr, Trans::No, p_ih, 1.0, gt);
-                sgemm_packed(nb, 1.0, hr, Trans::No, p_hh, 1.0, gt);
-                lstm_pointwise(hs, gt, cr, tc, hr);
-            });
-        });
+                    let xr = &x[b0 * din..b1 * din];
+                    sgemm_packed(nb, 1.0, xr, Trans::No, p_ih, 1.0, gt);
+                    sgemm_packed(nb, 1.0, hr, Trans::No, p_hh, 1.0, gt);
+                    lstm_pointwise(hs, gt, cr, tc, hr);
+                });
+            },
+        );
         Ok(())
     }
 }
 
 thread_local! {
-    /// `W_ihᵀ` and `W_hhᵀ` packed by [`Lstm::step`]; kept to reuse the allocation.
+    /// `W_ihᵀ` and `W_hhᵀ` packed by the acting steps ([`Lstm::step`], [`crate::Gru::step`]);
+    /// kept to reuse the allocation.
     static STEP_PACKS: std::cell::RefCell<(PackedB, PackedB)> =
         std::cell::RefCell::new((PackedB::default(), PackedB::default()));
+}
+
+/// Packs `W_ihᵀ [in, g]` and `W_hhᵀ [hidden, g]` of a recurrent cell (`ids = [weight_ih,
+/// weight_hh]`, `g` gate columns) into this thread's reusable buffers and runs `f` on them:
+/// the shared preamble of the LSTM and GRU acting steps.
+pub(crate) fn with_step_packs<R>(
+    ps: &ParamStore,
+    ids: [ParamId; 2],
+    input: usize,
+    hidden: usize,
+    g: usize,
+    f: impl FnOnce(&PackedB, &PackedB) -> R,
+) -> R {
+    STEP_PACKS.with(|cell| {
+        let mut packs = cell.borrow_mut();
+        let (p_ih, p_hh) = &mut *packs;
+        p_ih.pack(input, g, ps.value(ids[0]), Trans::Yes);
+        p_hh.pack(hidden, g, ps.value(ids[1]), Trans::Yes);
+        f(p_ih, p_hh)
+    })
 }
 
 /// `v[b, :] *= mask[b]` for a `[B, width]` buffer.
