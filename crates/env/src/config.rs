@@ -143,6 +143,13 @@ pub struct PriorConfig {
     /// never empty. False keeps the paper's fixed offline paths: a UAV that strays from its
     /// path sees an empty Ω until it finds the path again.
     pub replan_when_lost: bool,
+    /// Re-plan whenever a flying UAV steps onto a voxel that is not on its reference path
+    /// (default true; ours, a superset of `replan_when_lost`). The nearest node of an old path
+    /// can lie behind an obstacle or back where the UAV came from, so after a deviation the
+    /// prior (and its move hint) pointed at a move that costs geodesic progress; re-planned
+    /// from the UAV's voxel, the first node ahead is always the next move of a shortest safe
+    /// route (docs/ENV.md, "Prior").
+    pub replan_off_path: bool,
     /// Add the prior's next move to the observation (default true; ours): a one-hot over the six moves of
     /// the move towards the first visible reference node, before the K entries (obs_dim + 6).
     /// The entries hold the same information as offsets; the hint lays it out per action, like
@@ -156,6 +163,7 @@ impl Default for PriorConfig {
             enabled: true,
             k: 8,
             replan_when_lost: true,
+            replan_off_path: true,
             move_hint: true,
         }
     }
@@ -304,6 +312,7 @@ mod tests {
         assert!(c.terminate_on_collision && c.prior.enabled);
         // Our additions to the paper's setup (docs/ENV.md, docs/LEARN.md "What made it learn").
         assert!(c.mask_blocked_moves && c.prior.replan_when_lost && c.prior.move_hint);
+        assert!(c.prior.replan_off_path);
         assert_eq!(c.reward.shaping_aggregate, ShapingAggregate::Sum);
         assert_eq!(c.reward.shaping_distance, ShapingDistance::Geodesic);
         assert_eq!(c.reward.step_penalty, 0.0);

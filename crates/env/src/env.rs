@@ -22,7 +22,7 @@ use crate::config::{EnvConfig, ShapingDistance};
 use crate::error::EnvError;
 use crate::grid::{Action, Pos};
 use crate::obs::ObsLayout;
-use crate::prior::any_visible;
+use crate::prior::{any_visible, on_path};
 use crate::reward::{reward_terms, RewardTerms, StepMeasures};
 use crate::rules::{check_transition, Collision};
 use crate::trajectory::{ClaimedMetrics, EpisodeTrajectory, Outcome};
@@ -89,7 +89,8 @@ pub struct Env {
     min_obstacle_seen: f32,
     min_uav_seen: f32,
     /// The reference path each UAV's prior reads: the instance's A* path, re-planned from the
-    /// UAV's voxel when it is lost ([`crate::PriorConfig::replan_when_lost`]).
+    /// UAV's voxel when it is lost or off it ([`crate::PriorConfig::replan_when_lost`],
+    /// [`crate::PriorConfig::replan_off_path`]).
     pub(crate) paths: Vec<Vec<Pos>>,
     /// Re-plans in the current episode, summed over the UAVs.
     replans: usize,
@@ -138,7 +139,8 @@ impl Env {
             min_uav_seen: f32::INFINITY,
             paths: vec![Vec::new(); n],
             replans: 0,
-            searcher: (cfg.prior.enabled && cfg.prior.replan_when_lost)
+            searcher: (cfg.prior.enabled
+                && (cfg.prior.replan_when_lost || cfg.prior.replan_off_path))
                 .then(|| AstarSearcher::new(inst_dims)),
         };
         env.reset(None)?;
@@ -230,19 +232,26 @@ impl Env {
         self.replans
     }
 
-    /// Re-plans the reference path of every flying UAV that sees none of its path within r_o
-    /// (only with [`crate::PriorConfig::replan_when_lost`]; positions must be free voxels).
-    fn replan_lost_paths(&mut self) {
+    /// Re-plans the reference path of every flying UAV that is off it
+    /// ([`crate::PriorConfig::replan_off_path`]) or sees none of it within r_o
+    /// ([`crate::PriorConfig::replan_when_lost`]); positions must be free voxels.
+    fn replan_paths(&mut self) {
         let Some(searcher) = self.searcher.as_mut() else {
             return;
         };
         let inst = &self.inst;
+        let off_path = self.cfg.prior.replan_off_path;
         for i in 0..self.pos.len() {
             let p = self.pos[i];
-            if self.arrived[i]
-                || !inst.grid.is_free(p)
-                || any_visible(&self.paths[i], p, self.cfg.perception_radius)
-            {
+            if self.arrived[i] || !inst.grid.is_free(p) {
+                continue;
+            }
+            let keep = if off_path {
+                on_path(&self.paths[i], p)
+            } else {
+                any_visible(&self.paths[i], p, self.cfg.perception_radius)
+            };
+            if keep {
                 continue;
             }
             let target = inst.scenario.targets[i];
@@ -429,7 +438,7 @@ impl Env {
             .d_lmax
             .is_some_and(|l| self.flight.iter().any(|&f| f > l));
         self.truncated = !self.terminated && (self.t >= self.cfg.max_steps || over_distance);
-        self.replan_lost_paths();
+        self.replan_paths();
         if self.record {
             for (tr, &p) in self.traj.iter_mut().zip(&self.pos) {
                 tr.push(p);
@@ -819,6 +828,56 @@ mod tests {
     }
 
     #[test]
+    fn a_path_left_is_replanned_from_the_uav_voxel() {
+        // A wall at x = 5 with one gap at (5, 1, 1): the path along y = 1 runs through it.
+        let mut g = Grid::empty(Dims::cube(10));
+        for y in 0..10 {
+            for z in 0..10 {
+                if (y, z) != (1, 1) {
+                    g.set_blocked(Pos::new(5, y, z), true);
+                }
+            }
+        }
+        let sc = Scenario {
+            starts: vec![Pos::new(3, 1, 1)],
+            targets: vec![Pos::new(8, 1, 1)],
+        };
+        let inst = Arc::new(Instance::from_parts(g, sc, AstarOptions::default()).unwrap());
+        let mut cfg = EnvConfig::default();
+        cfg.world.scenario.n_uavs = 1;
+        assert!(cfg.prior.replan_off_path);
+        let mut e = Env::new(&cfg, inst.clone(), false).unwrap();
+        let l = *e.layout();
+        let mut o = vec![0.0; l.obs_dim];
+        let hint = |o: &[f32]| o[l.prior_move..l.prior_move + 6].to_vec();
+        // On the path: no re-plan, the hint is the path's move (+x).
+        e.step(&[PX]).unwrap();
+        e.write_obs(&mut o);
+        assert_eq!(
+            (e.replans(), hint(&o)),
+            (0, vec![1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        );
+        // One step up, off the path: re-planned from (4, 1, 2); the new route's first move is
+        // back down to the gap (−z).
+        e.step(&[PZ]).unwrap();
+        e.write_obs(&mut o);
+        assert_eq!(e.replans(), 1);
+        assert_eq!(e.reference_path(0).first(), Some(&Pos::new(4, 1, 2)));
+        assert_eq!(e.reference_path(0).last(), Some(&Pos::new(8, 1, 1)));
+        assert_eq!(hint(&o), vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        // Following the new path re-plans nothing more.
+        e.step(&[5]).unwrap(); // −z
+        e.step(&[PX]).unwrap();
+        assert_eq!(e.replans(), 1);
+        // Without the option a step off the path keeps the offline path (it is still in view).
+        cfg.prior.replan_off_path = false;
+        let mut e = Env::new(&cfg, inst.clone(), false).unwrap();
+        e.step(&[PZ]).unwrap();
+        assert_eq!(e.replans(), 0);
+        assert_eq!(e.reference_path(0), inst.ref_paths[0].as_slice());
+    }
+
+    #[test]
     fn a_lost_reference_path_is_replanned_only_when_asked() {
         let sc = Scenario {
             starts: vec![Pos::new(1, 1, 1)],
@@ -831,6 +890,7 @@ mod tests {
             let mut cfg = EnvConfig::default();
             cfg.world.scenario.n_uavs = 1;
             cfg.prior.replan_when_lost = replan;
+            cfg.prior.replan_off_path = false;
             let mut e = Env::new(&cfg, inst.clone(), false).unwrap();
             let l = *e.layout();
             let mut o = vec![0.0; l.obs_dim];

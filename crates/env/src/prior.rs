@@ -81,6 +81,12 @@ pub fn any_visible(path: &[Pos], p: Pos, r_o: f32) -> bool {
     near_nodes(path, p, r_o.floor() as i32, 0).any(|(_, q)| q.dist2(p) as f32 <= r2)
 }
 
+/// Whether `p` is a node of `path` (the path must be 6-connected; same stretch skipping as
+/// [`any_visible`], so a UAV far from its path costs a few jumps, not a scan).
+pub fn on_path(path: &[Pos], p: Pos) -> bool {
+    near_nodes(path, p, 0, 0).any(|(_, q)| q == p)
+}
+
 /// Everything the prior of one UAV needs at one step.
 pub struct PriorInput<'a> {
     /// The UAV's reference path (6-connected, start to target).
@@ -309,7 +315,13 @@ mod tests {
                         q.z,
                     );
                 }
+                let p = uavs[me];
+                assert_eq!(on_path(path, p), path.contains(&p), "{p:?}");
                 for r_o in [3.0, 2.5] {
+                    assert_eq!(
+                        any_visible(path, p, r_o),
+                        path.iter().any(|q| q.dist2(p) as f32 <= r_o * r_o)
+                    );
                     let inp = PriorInput {
                         path,
                         pos: uavs[me],
@@ -327,6 +339,11 @@ mod tests {
                     }
                 }
             }
+        }
+        // Every node of a path is on it.
+        let inst = make_instance(&WorldConfig::cube(14), 1).unwrap();
+        for path in &inst.ref_paths {
+            assert!(path.iter().all(|&q| on_path(path, q)));
         }
         assert!(
             non_empty > 1000,

@@ -134,7 +134,7 @@ impl Default for TrainConfig {
             tau: 0.005,
             n_envs: 8,
             update_group_episodes: 16,
-            updates_per_episode: 0.5,
+            updates_per_episode: 0.25,
             eval_interval: 200,
             eval_count: 128,
             eval_seed: 7,
@@ -368,6 +368,7 @@ mod tests {
             .unwrap()
             .env_config();
         assert!(!e.mask_blocked_moves && !e.prior.replan_when_lost && !e.prior.move_hint);
+        assert!(!e.prior.replan_off_path);
         assert_eq!(e.reward.gamma, 0.99);
     }
 

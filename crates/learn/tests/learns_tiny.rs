@@ -122,7 +122,8 @@ fn pgl_qmix_learns_two_uavs() {
     for r in read_metrics(&root).unwrap() {
         eprintln!("{}", r.to_csv());
     }
-    // Seed 3 reaches 96.9% (experiments/tiny2.toml); random succeeds on none of the 64 maps.
+    // Seed 3 reaches 93.8% at 6,000 steps (best evaluation 95.3%; experiments/tiny2.toml); random
+    // succeeds on none of the 64 maps.
     // The bar is well below that, so the test checks "learns", not a tuned figure.
     assert!(
         last.eval_success_rate >= (random + 0.5).max(0.6),
