@@ -107,38 +107,47 @@ fn main() {
             Some(((B * n) as f64, "agent-steps")),
         );
         // A moving policy with resets and the default pool refresh (one new instance per 400
-        // env steps): follow the reference path with probability 0.9, otherwise a random
-        // action (episodes end by success or collision).
-        let cfg = EnvConfig {
-            train_pool_size: 32,
-            ..EnvConfig::cube(size)
-        };
-        let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let mut actions = vec![6u8; B * n];
-        let mut episodes = 0usize;
-        let t = time(secs, || {
-            for (k, e) in env.envs().iter().enumerate() {
-                for (i, &p) in e.positions().iter().enumerate() {
-                    let path = &e.instance().ref_paths[i];
-                    let j = path.iter().position(|&q| q == p);
-                    let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
-                    let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
-                    actions[k * n + i] = if rng.gen_bool(0.9) {
-                        a
-                    } else {
-                        rng.gen_range(0..7)
-                    };
+        // env steps): follow the UAV's current reference path (the re-planned one) with
+        // probability 0.9, otherwise a random action (episodes end by success or collision).
+        // Timed with and without re-planning after every step off the path.
+        for off_path in [true, false] {
+            let mut cfg = EnvConfig {
+                train_pool_size: 32,
+                ..EnvConfig::cube(size)
+            };
+            cfg.prior.replan_off_path = off_path;
+            let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            let mut actions = vec![6u8; B * n];
+            let mut episodes = 0usize;
+            let t = time(secs, || {
+                for (k, e) in env.envs().iter().enumerate() {
+                    for (i, &p) in e.positions().iter().enumerate() {
+                        let path = e.reference_path(i);
+                        let j = path.iter().position(|&q| q == p);
+                        let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
+                        let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
+                        actions[k * n + i] = if rng.gen_bool(0.9) {
+                            a
+                        } else {
+                            rng.gen_range(0..7)
+                        };
+                    }
                 }
-            }
-            env.step(&actions).unwrap();
-            episodes += env.drain_episodes().len();
-        });
-        report(
-            &format!("batch step guided {size}^3 (B=128,N=4)"),
-            t,
-            Some(((B * n) as f64, "agent-steps")),
-        );
-        println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
+                env.step(&actions).unwrap();
+                episodes += env.drain_episodes().len();
+            });
+            let tag = if off_path {
+                "re-plan off path"
+            } else {
+                "re-plan lost only"
+            };
+            report(
+                &format!("batch step guided {size}^3, {tag}"),
+                t,
+                Some(((B * n) as f64, "agent-steps")),
+            );
+            println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
+        }
     }
 }

@@ -141,7 +141,8 @@ pub struct PriorConfig {
     /// has no node of its reference path within r_o, its path is re-planned by A* from its
     /// current voxel to its target (same A* options as the offline path), so the prior is
     /// never empty. False keeps the paper's fixed offline paths: a UAV that strays from its
-    /// path sees an empty Ω until it finds the path again.
+    /// path sees an empty Ω until it finds the path again. Implied by `replan_off_path` (a lost
+    /// UAV is off its path), so it only matters when that is false.
     pub replan_when_lost: bool,
     /// Re-plan whenever a flying UAV steps onto a voxel that is not on its reference path
     /// (default true; ours, a superset of `replan_when_lost`). The nearest node of an old path

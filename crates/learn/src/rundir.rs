@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! <run>/config.toml      resolved TrainConfig (re-loadable with --config)
-//! <run>/meta.json        seed, crate version, git commit (when known), start time
+//! <run>/meta.json        seed, crate version, git commit and dirty flag (when known), start time
 //! <run>/metrics.csv      one row per evaluation, flushed row by row
 //! <run>/checkpoints/last/, checkpoints/best/   (see checkpoint.rs)
 //! <run>/summary.json     final counters and best/last evaluation, written at the end
@@ -100,6 +100,10 @@ pub struct RunMeta {
     pub algo: String,
     pub version: String,
     pub git_commit: Option<String>,
+    /// Whether tracked files differed from `git_commit` when the run was created (`None` when
+    /// git could not say, or in run directories from before this field).
+    #[serde(default)]
+    pub git_dirty: Option<bool>,
     /// Seconds since the Unix epoch when the run was created.
     pub created_unix: u64,
 }
@@ -142,6 +146,15 @@ fn git_commit() -> Option<String> {
         .filter(|s| !s.is_empty())
 }
 
+/// Whether the working tree has uncommitted changes to tracked files.
+fn git_dirty() -> Option<bool> {
+    let out = std::process::Command::new("git")
+        .args(["status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .ok()?;
+    out.status.success().then(|| !out.stdout.is_empty())
+}
+
 /// An open run directory with its metrics file.
 #[derive(Debug)]
 pub struct RunDir {
@@ -179,6 +192,7 @@ impl RunDir {
             algo: cfg.algo.to_string(),
             version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit: git_commit(),
+            git_dirty: git_dirty(),
             created_unix: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_secs())
@@ -311,6 +325,14 @@ mod tests {
         let meta: RunMeta =
             serde_json::from_slice(&std::fs::read(root.join("meta.json")).unwrap()).unwrap();
         assert_eq!(meta.seed, 1);
+        // git knows the commit exactly when it knows whether the tree is dirty.
+        assert_eq!(meta.git_commit.is_some(), meta.git_dirty.is_some());
+        // A meta.json from before the dirty flag still loads.
+        let old: RunMeta = serde_json::from_str(
+            r#"{"seed": 2, "algo": "vdn", "version": "0.1.0", "git_commit": null, "created_unix": 0}"#,
+        )
+        .unwrap();
+        assert_eq!((old.seed, old.git_dirty), (2, None));
         assert!(
             RunDir::create(&root, &cfg).is_err(),
             "must not overwrite a run"
