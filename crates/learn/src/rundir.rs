@@ -152,7 +152,7 @@ fn git_dirty() -> Option<bool> {
         .args(["status", "--porcelain", "--untracked-files=no"])
         .output()
         .ok()?;
-    out.status.success().then(|| !out.stdout.is_empty())
+    out.status.success().then_some(!out.stdout.is_empty())
 }
 
 /// An open run directory with its metrics file.
