@@ -4,6 +4,15 @@
 
 use clap::{Parser, Subcommand};
 
+/// `println!` that returns the write's `io::Result` instead of panicking when stdout is closed
+/// (`pglqmix … | head`); `main` treats a closed pipe as a quiet success.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)
+    }};
+}
+
 mod cmd;
 
 /// Multi-UAV cooperative route planning in 3D voxel worlds with prior-guided MARL (PGL-QMIX),
@@ -39,11 +48,20 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     match dispatch(cli.command) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // The reader went away (`| head`): whatever was asked for is done, files included.
+        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 fn dispatch(command: Command) -> anyhow::Result<()> {

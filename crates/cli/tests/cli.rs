@@ -266,3 +266,40 @@ fn bad_inputs_are_clear_errors_and_leave_no_file() {
         "a rejected config must not create a run directory"
     );
 }
+
+/// `pglqmix … | head` closes stdout early: the command still does its work and exits quietly.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    for args in [
+        &[
+            "suite", "export", "--size", "6", "--count", "2", "--out", "s.json",
+        ][..],
+        &["suite", "show", "s.json", "--instance", "1"][..],
+        &[
+            "plan", "--algo", "astar", "--suite", "s.json", "--out", "t.json",
+        ][..],
+        &["validate", "--suite", "s.json", "--trajectories", "t.json"][..],
+    ] {
+        // A pipe whose read end is already closed: the first write fails with EPIPE.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_pglqmix"))
+            .args(args)
+            .current_dir(dir)
+            .env("RUST_BACKTRACE", "1")
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert!(
+            o.status.success(),
+            "{args:?}: {:?}, stderr: {err}",
+            o.status
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(dir.join("s.json").exists() && dir.join("t.json").exists());
+}

@@ -72,13 +72,13 @@ pub fn run(args: DebugArgs) -> anyhow::Result<()> {
             };
             let s = dump_update(&a.out, dims, a.batch, a.steps, a.seed)
                 .with_context(|| format!("dumping an update to {}", a.out.display()))?;
-            println!(
+            outln!(
                 "wrote {} to {}: loss {:.6}, gradient norm {:.6} (before clipping)",
                 s.files.join(", "),
                 a.out.display(),
                 s.loss,
                 s.grad_norm
-            );
+            )?;
             Ok(())
         }
     }

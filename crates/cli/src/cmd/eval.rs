@@ -26,7 +26,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
     file.write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
-    println!(
+    outln!(
         "{} episodes: success {:.1}%, collision {:.1}%, timeout {:.1}%, return {:.2} ± {:.2}, path length mean {:.2} max {:.0} ({:.2}s)",
         r.episodes,
         100.0 * r.success_rate,
@@ -37,7 +37,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         r.path_len_mean,
         r.path_len_max,
         r.wall_s
-    );
-    println!("trajectories written to {}", args.out.display());
+    )?;
+    outln!("trajectories written to {}", args.out.display())?;
     Ok(())
 }

@@ -115,7 +115,7 @@ pub fn run(args: PlanArgs) -> anyhow::Result<()> {
         pgl_env::format::write_json_atomic(path, &stats)
             .with_context(|| format!("writing {}", path.display()))?;
     }
-    println!("{}", PlanSummary::new(planner.name(), &stats));
-    println!("wrote {}", args.out.display());
+    outln!("{}", PlanSummary::new(planner.name(), &stats))?;
+    outln!("wrote {}", args.out.display())?;
     Ok(())
 }

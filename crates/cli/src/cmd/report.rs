@@ -93,11 +93,12 @@ struct PathsArgs {
     no_plot: bool,
 }
 
-fn show(o: &ReportOutput) {
-    println!("{}", o.markdown);
+fn show(o: &ReportOutput) -> std::io::Result<()> {
+    outln!("{}", o.markdown)?;
     for f in &o.files {
         eprintln!("wrote {}", f.display());
     }
+    Ok(())
 }
 
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
@@ -112,7 +113,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 auc_step_unit: a.auc_step_unit,
             };
             let o = curves_report(&a.runs, &spec, &a.out).context("report curves")?;
-            show(&o);
+            show(&o)?;
         }
         ReportCommand::Paths(a) => {
             anyhow::ensure!(
@@ -132,7 +133,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 plot_episode: (!a.no_plot).then_some(a.plot_episode),
             };
             let o = paths_report(&req).context("report paths")?;
-            show(&o);
+            show(&o)?;
         }
     }
     Ok(())

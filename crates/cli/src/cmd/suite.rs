@@ -98,7 +98,7 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     let file = SuiteFile::generate(&suite)?;
     file.write(&a.out)?;
-    println!(
+    outln!(
         "wrote {} ({}³, seed {}, fingerprint {}) in {:.2} s: {}",
         a.out.display(),
         a.size,
@@ -106,35 +106,39 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
         file.fingerprint,
         start.elapsed().as_secs_f64(),
         file.summary()
-    );
+    )?;
     Ok(())
 }
 
 fn show(a: ShowArgs) -> anyhow::Result<()> {
     let file = SuiteFile::read(&a.suite)?;
     let instances = file.to_instances()?;
-    println!(
+    outln!(
         "{} v{}: {}³, seed {}, fingerprint {} (checked)",
-        file.format, file.version, file.size, file.seed, file.fingerprint
-    );
-    println!("{}", file.summary());
+        file.format,
+        file.version,
+        file.size,
+        file.seed,
+        file.fingerprint
+    )?;
+    outln!("{}", file.summary())?;
     if let Some(k) = a.instance {
         let inst = instances.get(k).with_context(|| {
             format!("instance {k} out of range (suite has {})", instances.len())
         })?;
-        println!(
+        outln!(
             "instance {k}: seed {:?}, density {:.3}",
             inst.seed,
             inst.grid.density()
-        );
+        )?;
         for (i, p) in inst.ref_paths.iter().enumerate() {
             let (s, t) = (inst.scenario.starts[i], inst.scenario.targets[i]);
-            println!(
+            outln!(
                 "  UAV {i}: start {:?} target {:?}, reference path {} moves",
                 s.to_array(),
                 t.to_array(),
                 p.len() - 1
-            );
+            )?;
         }
     }
     if a.verify {
@@ -142,7 +146,7 @@ fn show(a: ShowArgs) -> anyhow::Result<()> {
             file.regenerates()?,
             "regenerating the suite from its seed with this build gives different instances"
         );
-        println!("regenerated from seed: identical");
+        outln!("regenerated from seed: identical")?;
     }
     Ok(())
 }

@@ -145,8 +145,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         }
         Event::Eval(row) => {
             last_success = Some(row.eval_success_rate);
+            // Log lines are best effort: a closed stdout must not stop a run whose results are
+            // its run directory.
             if quiet {
-                println!(
+                outln!(
                     "step {} episodes {} updates {} ε {:.3} loss {:.4} | eval return {:.2} success {:.1}% collision {:.1}% timeout {:.1}% ({:.2}s)",
                     row.env_steps,
                     row.episodes,
@@ -158,12 +160,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
                     100.0 * row.eval_collision_rate,
                     100.0 * row.eval_timeout_rate,
                     row.eval_wall_s
-                );
+                ).ok();
             }
         }
         Event::Checkpoint(p) => {
             if quiet {
-                println!("checkpoint {}", p.display());
+                outln!("checkpoint {}", p.display()).ok();
             }
         }
     })?;
@@ -177,7 +179,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         ),
         None => "no evaluation yet".to_string(),
     };
-    println!(
+    outln!(
         "{} after {} steps, {} episodes, {} updates in {:.0}s (rollout {:.0}s, updates {:.0}s, evaluation {:.0}s)",
         if summary.finished { "finished" } else { "stopped" },
         summary.env_steps,
@@ -187,18 +189,18 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         summary.time_rollout_s,
         summary.time_update_s,
         summary.time_eval_s
-    );
-    println!("last evaluation: {}", fmt_row(&summary.last_eval));
-    println!("best evaluation: {}", fmt_row(&summary.best_eval));
-    println!(
+    )?;
+    outln!("last evaluation: {}", fmt_row(&summary.last_eval))?;
+    outln!("best evaluation: {}", fmt_row(&summary.best_eval))?;
+    outln!(
         "results in {} (metrics.csv, summary.json, checkpoints/best, checkpoints/last)",
         trainer.run_dir().display()
-    );
+    )?;
     if !summary.finished {
-        println!(
+        outln!(
             "continue with: pglqmix train --resume {}",
             trainer.run_dir().display()
-        );
+        )?;
     }
     Ok(())
 }

@@ -55,18 +55,18 @@ pub fn run(args: ValidateArgs) -> anyhow::Result<()> {
         Err(e) => return Err(e.into()),
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
-        println!("algo                  {}", report.algo);
-        println!("{}", report.summary);
+        outln!("algo                  {}", report.algo)?;
+        outln!("{}", report.summary)?;
         for v in report.violations.iter().take(SHOWN) {
-            println!("violation: {v}");
+            outln!("violation: {v}")?;
         }
         if report.violations.len() > SHOWN {
-            println!("… and {} more", report.violations.len() - SHOWN);
+            outln!("… and {} more", report.violations.len() - SHOWN)?;
         }
         if report.is_valid() {
-            println!("valid");
+            outln!("valid")?;
         }
     }
     result
