@@ -83,6 +83,10 @@ pub struct TrainState {
     pub wall_s: f64,
     /// Fractional learner updates owed (see `updates_per_episode`).
     pub update_credit: f64,
+    /// Updates owed by `min_updates_per_step` beyond those owed by finished episodes, the
+    /// largest that excess has been so far (0 in checkpoints written before the field).
+    #[serde(default)]
+    pub update_topup: f64,
     /// Sum and count of the TD losses since the last metrics row.
     pub loss_sum: f64,
     pub loss_count: u64,

@@ -46,6 +46,13 @@ pub struct TrainConfig {
     pub buffer_episodes: usize,
     /// Table 1: batch size, counted in whole episodes.
     pub batch_episodes: usize,
+    /// Episodes the buffer must hold before the first update (ours; values above
+    /// `batch_episodes` act as `batch_episodes`). Until it holds `batch_episodes`, an update
+    /// samples every episode it holds, so the batch grows to Table 1's size instead of the
+    /// learner waiting for it. `learn_start_episodes = batch_episodes` is PyMARL's rule (no
+    /// update before one full batch), which spends about 25,000 environment steps of ε ≈ 1
+    /// timeouts on 20³ before the first update (docs/LEARN.md, "Learning early").
+    pub learn_start_episodes: usize,
     /// Discount γ_F of the reward's shaping term F = γ_F Φ(s') − Φ(s) (ours; default 1.0).
     /// Set it equal to `gamma` (0.99) for the strictly policy-invariant form. With the learner's γ the shaping is potential-based and changes no
     /// action gap: the advantage of flying on over waiting a step stays about (1 − γ) times the
@@ -88,6 +95,13 @@ pub struct TrainConfig {
     /// Learner updates per collected episode (fractional values accumulate: 0.25 = one update
     /// every four finished episodes).
     pub updates_per_episode: f64,
+    /// The least number of learner updates per environment step (ours; 0 = none). Updates are
+    /// owed per finished episode; while episodes are long (the 200-step timeouts of an early,
+    /// exploring policy), that rate is low, so the learner is owed at least
+    /// `min_updates_per_step × env_steps` updates in total. The default 0.005 is below the
+    /// per-step rate `updates_per_episode` gives once the UAVs fly their routes (≈ 0.007 with
+    /// 35-step episodes on 20³), so it only matters early (docs/LEARN.md, "Learning early").
+    pub min_updates_per_step: f64,
     /// The paper's protocol: evaluate every this many environment steps.
     pub eval_interval: u64,
     /// The paper's protocol: evaluation on this many fixed maps, greedy, all batched.
@@ -124,6 +138,7 @@ impl Default for TrainConfig {
             gamma: 0.99,
             buffer_episodes: 10_000,
             batch_episodes: 128,
+            learn_start_episodes: 16,
             shaping_gamma: 1.0,
             epsilon_start: 1.0,
             epsilon_min: 0.01,
@@ -135,6 +150,7 @@ impl Default for TrainConfig {
             n_envs: 8,
             update_group_episodes: 16,
             updates_per_episode: 0.25,
+            min_updates_per_step: 0.005,
             eval_interval: 200,
             eval_count: 128,
             eval_seed: 7,
@@ -207,6 +223,9 @@ impl TrainConfig {
                 ),
             );
         }
+        if self.learn_start_episodes == 0 {
+            return bad("learn_start_episodes", "0 is not allowed (at least 1)");
+        }
         let unit = 0.0..=1.0;
         if !unit.contains(&self.epsilon_start)
             || !unit.contains(&self.epsilon_min)
@@ -231,6 +250,9 @@ impl TrainConfig {
         }
         if !(self.updates_per_episode >= 0.0 && self.updates_per_episode.is_finite()) {
             return bad("updates_per_episode", "must be a finite number >= 0");
+        }
+        if !(self.min_updates_per_step >= 0.0 && self.min_updates_per_step.is_finite()) {
+            return bad("min_updates_per_step", "must be a finite number >= 0");
         }
         if self.eval_interval == 0 || self.eval_count == 0 {
             return bad(
@@ -315,6 +337,10 @@ mod tests {
         assert_eq!(c.env.d_min, 1.0);
         assert_eq!(c.env.world.scenario.n_uavs, 4);
         c.validate().unwrap();
+        // Ours, not the paper's: the early-learning schedule (docs/LEARN.md, "Learning early").
+        assert_eq!(c.learn_start_episodes, 16);
+        assert_eq!(c.min_updates_per_step, 0.005);
+        assert_eq!(c.updates_per_episode, 0.25);
     }
 
     #[test]

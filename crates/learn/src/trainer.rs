@@ -98,6 +98,7 @@ impl Trainer {
             updates: 0,
             wall_s: 0.0,
             update_credit: 0.0,
+            update_topup: 0.0,
             loss_sum: 0.0,
             loss_count: 0,
             rng: RngState::of(&rng),
@@ -205,24 +206,10 @@ impl Trainer {
                 self.replay.push(ep)?;
                 self.state.episodes += 1;
                 self.state.update_credit += self.cfg.updates_per_episode;
-                while self.state.update_credit >= 1.0 {
-                    self.state.update_credit -= 1.0;
-                    // Updates owed before the buffer holds a batch are dropped (PyMARL waits
-                    // for `batch_size` episodes the same way).
-                    if let Some(groups) = self.replay.sample_groups(
-                        self.cfg.batch_episodes,
-                        self.cfg.update_group_episodes,
-                        &mut self.rng,
-                    ) {
-                        let lr = self.cfg.lr_at(self.state.env_steps);
-                        let s = self.learner.update_groups(&groups, lr)?;
-                        self.last_loss = s.loss;
-                        self.state.loss_sum += s.loss as f64;
-                        self.state.loss_count += 1;
-                        self.state.updates += 1;
-                    }
-                }
+                self.run_owed_updates()?;
             }
+            self.top_up_credit();
+            self.run_owed_updates()?;
             self.state.time_update_s += t.elapsed().as_secs_f64();
 
             let k = self.cfg.eval_interval;
@@ -285,6 +272,43 @@ impl Trainer {
         };
         self.run.write_summary(&summary)?;
         Ok(summary)
+    }
+
+    /// Raises the credit so that at least `min_updates_per_step × env_steps` updates are owed
+    /// in total: the excess over what finished episodes owe only ever grows, by what it grew.
+    fn top_up_credit(&mut self) {
+        let floor = self.cfg.min_updates_per_step * self.state.env_steps as f64;
+        let excess = floor - self.cfg.updates_per_episode * self.state.episodes as f64;
+        if excess > self.state.update_topup {
+            self.state.update_credit += excess - self.state.update_topup;
+            self.state.update_topup = excess;
+        }
+    }
+
+    /// Makes every whole update owed by the credit. Updates owed before the buffer holds
+    /// `learn_start_episodes` are dropped (PyMARL waits for `batch_size` episodes the same way);
+    /// until it holds a whole batch, the batch is every episode held.
+    fn run_owed_updates(&mut self) -> Result<(), LearnError> {
+        while self.state.update_credit >= 1.0 {
+            self.state.update_credit -= 1.0;
+            let held = self.replay.len();
+            if held < self.cfg.learn_start_episodes.min(self.cfg.batch_episodes) {
+                continue;
+            }
+            if let Some(groups) = self.replay.sample_groups(
+                self.cfg.batch_episodes.min(held),
+                self.cfg.update_group_episodes,
+                &mut self.rng,
+            ) {
+                let lr = self.cfg.lr_at(self.state.env_steps);
+                let s = self.learner.update_groups(&groups, lr)?;
+                self.last_loss = s.loss;
+                self.state.loss_sum += s.loss as f64;
+                self.state.loss_count += 1;
+                self.state.updates += 1;
+            }
+        }
+        Ok(())
     }
 
     fn metrics_row(&mut self, r: &EvalResult, epsilon: f32, wall_s: f64) -> MetricsRow {

@@ -48,6 +48,11 @@ fn key(r: &MetricsRow) -> String {
 fn check_algo(algo: Algo) {
     let mut cfg = TrainConfig::from_toml_str(SMALL, "small").unwrap();
     cfg.algo = algo;
+    check(cfg);
+}
+
+fn check(cfg: TrainConfig) {
+    let algo = cfg.algo;
     let dir = tempfile::tempdir().unwrap();
 
     let straight = dir.path().join("straight");
@@ -113,4 +118,15 @@ fn resume_equals_uninterrupted_for_pgl_qmix() {
 #[test]
 fn resume_equals_uninterrupted_for_qmix() {
     check_algo(Algo::Qmix);
+}
+
+/// The early-learning schedule (a growing batch from 2 episodes, a per-step floor on the
+/// update count) resumes exactly too: its top-up state lives in the checkpoint.
+#[test]
+fn resume_equals_uninterrupted_with_the_early_schedule() {
+    let mut cfg = TrainConfig::from_toml_str(SMALL, "small").unwrap();
+    cfg.learn_start_episodes = 2;
+    cfg.updates_per_episode = 0.25;
+    cfg.min_updates_per_step = 0.02;
+    check(cfg);
 }
