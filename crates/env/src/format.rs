@@ -83,15 +83,7 @@ pub fn rle_encode(grid: &Grid) -> Vec<u32> {
 
 /// Inverse of [`rle_encode`]; errors when the runs do not sum to the grid size.
 pub fn rle_decode(dims: Dims, runs: &[u32]) -> Result<Grid, EnvError> {
-    let mut blocked = Vec::with_capacity(dims.len());
-    let mut current = false;
-    for &r in runs {
-        if blocked.len() + r as usize > dims.len() {
-            break;
-        }
-        blocked.extend(std::iter::repeat_n(current, r as usize));
-        current = !current;
-    }
+    // Sum first: a file's runs decide nothing about the allocation until they fit the grid.
     let total: u64 = runs.iter().map(|&r| r as u64).sum();
     if total != dims.len() as u64 {
         return Err(EnvError::BadFile {
@@ -101,6 +93,12 @@ pub fn rle_decode(dims: Dims, runs: &[u32]) -> Result<Grid, EnvError> {
                 dims.len()
             ),
         });
+    }
+    let mut blocked = Vec::with_capacity(dims.len());
+    let mut current = false;
+    for &r in runs {
+        blocked.extend(std::iter::repeat_n(current, r as usize));
+        current = !current;
     }
     Ok(Grid::from_blocked(dims, blocked).expect("length checked"))
 }
@@ -196,8 +194,10 @@ impl SuiteFile {
         }
     }
 
-    /// Decodes and checks every instance: format, version, counts, runs, positions free,
-    /// reference paths valid (adjacent free steps from start to target), fingerprint.
+    /// Decodes and checks every instance: format, version, the invariants of
+    /// [`crate::suite_check`] (size vs dims, index order, UAV counts, distinct starts and
+    /// targets inside the grid and free), runs, reference paths valid (adjacent free steps from
+    /// start to target), fingerprint.
     pub fn to_instances(&self) -> Result<Vec<Instance>, EnvError> {
         let bad = |reason: String| EnvError::BadFile {
             format: SUITE_FORMAT,
@@ -216,32 +216,19 @@ impl SuiteFile {
                 supported: SUITE_VERSION,
             });
         }
-        if self.instances.len() != self.count {
-            return Err(bad(format!(
-                "count {} but {} instances",
-                self.count,
-                self.instances.len()
-            )));
-        }
+        crate::suite_check::check_header(self)?;
+        let n_uavs = self.instances.first().map_or(0, |r| r.starts.len());
         let mut out = Vec::with_capacity(self.count);
         for (k, r) in self.instances.iter().enumerate() {
+            crate::suite_check::check_record(self, k, r, n_uavs)?;
             let dims = Dims::new(r.dims[0], r.dims[1], r.dims[2]);
             crate::error::check_dims(dims)?;
             let grid = rle_decode(dims, &r.obstacles_rle)?;
+            crate::suite_check::check_free(k, r, &grid)?;
             let scenario = Scenario {
                 starts: pos(&r.starts),
                 targets: pos(&r.targets),
             };
-            if scenario.starts.len() != scenario.targets.len()
-                || r.ref_paths.len() != scenario.starts.len()
-            {
-                return Err(bad(format!(
-                    "instance {k}: {} starts, {} targets, {} reference paths",
-                    r.starts.len(),
-                    r.targets.len(),
-                    r.ref_paths.len()
-                )));
-            }
             let ref_paths: Vec<Vec<Pos>> = r.ref_paths.iter().map(|p| pos(p)).collect();
             for (i, p) in ref_paths.iter().enumerate() {
                 let ok = p.first() == Some(&scenario.starts[i])
@@ -249,12 +236,7 @@ impl SuiteFile {
                     && p.iter().all(|&q| grid.is_free(q))
                     && p.windows(2).all(|w| w[0].manhattan(w[1]) == 1);
                 if !ok {
-                    return Err(bad(format!("instance {k}: reference path {i} is not a free 6-connected path from start to target")));
-                }
-            }
-            for (what, ps) in [("start", &scenario.starts), ("target", &scenario.targets)] {
-                if let Some(&p) = ps.iter().find(|&&p| !grid.is_free(p)) {
-                    return Err(EnvError::NotFree { what, pos: p });
+                    return Err(bad(format!("instance {k}, `ref_paths[{i}]`: not a free 6-connected path from start to target")));
                 }
             }
             let distance = crate::distance::DistanceField::new(&grid);

@@ -25,6 +25,7 @@ pub mod prior;
 pub mod reward;
 pub mod rules;
 pub mod scenario;
+mod suite_check;
 pub mod trajectory;
 pub mod world;
 
