@@ -6,8 +6,11 @@ mod harness;
 
 use harness::*;
 
+/// A named edit of a suite file and what its error must mention.
+type Edit = (&'static str, fn(&mut pgl_env::SuiteFile), Vec<&'static str>);
+
 /// Each edit breaks one invariant; `needles` must appear in the error.
-fn edits() -> Vec<(&'static str, fn(&mut pgl_env::SuiteFile), Vec<&'static str>)> {
+fn edits() -> Vec<Edit> {
     vec![
         (
             "size",

@@ -27,11 +27,12 @@ impl Pos {
         Self { x, y, z }
     }
 
-    /// Squared Euclidean distance (exact, integer).
+    /// Squared Euclidean distance (exact, integer; differences in 64 bits, so positions read
+    /// from a file anywhere in the `i32` range cannot overflow it).
     pub fn dist2(self, other: Pos) -> i64 {
-        let dx = (self.x - other.x) as i64;
-        let dy = (self.y - other.y) as i64;
-        let dz = (self.z - other.z) as i64;
+        let dx = self.x as i64 - other.x as i64;
+        let dy = self.y as i64 - other.y as i64;
+        let dz = self.z as i64 - other.z as i64;
         dx * dx + dy * dy + dz * dz
     }
 
@@ -40,9 +41,12 @@ impl Pos {
         (self.dist2(other) as f32).sqrt()
     }
 
-    /// Manhattan (L1) distance: the exact 6-connected path length on an empty grid.
+    /// Manhattan (L1) distance: the exact 6-connected path length on an empty grid. Computed
+    /// in 64 bits and saturated at `i32::MAX`, so far-apart positions from a file cannot wrap.
     pub fn manhattan(self, other: Pos) -> i32 {
-        (self.x - other.x).abs() + (self.y - other.y).abs() + (self.z - other.z).abs()
+        let d = |a: i32, b: i32| (a as i64 - b as i64).abs();
+        let sum = d(self.x, other.x) + d(self.y, other.y) + d(self.z, other.z);
+        sum.min(i32::MAX as i64) as i32
     }
 
     /// The position after taking `a` (no bounds check).

@@ -110,8 +110,8 @@ impl TrajectoryFile {
         }
     }
 
-    /// Checks the format tag, version and internal consistency.
-    pub fn check(&self) -> Result<(), EnvError> {
+    /// Checks the format tag and version.
+    pub fn check_format(&self) -> Result<(), EnvError> {
         if self.format != TRAJECTORY_FORMAT {
             return Err(EnvError::BadFormat {
                 expected: TRAJECTORY_FORMAT,
@@ -125,12 +125,20 @@ impl TrajectoryFile {
                 supported: TRAJECTORY_VERSION,
             });
         }
+        Ok(())
+    }
+
+    /// Checks the format tag, version and that every episode's instance is below the count
+    /// the file's own header gives (a reader with the suite at hand checks against the suite's
+    /// real instances instead: [`TrajectoryFile::read_unbounded`]).
+    pub fn check(&self) -> Result<(), EnvError> {
+        self.check_format()?;
         for e in &self.episodes {
             if e.instance >= self.suite.count {
                 return Err(EnvError::BadFile {
                     format: TRAJECTORY_FORMAT,
                     reason: format!(
-                        "episode for instance {} but the suite has {}",
+                        "episode for instance {} but the file's header gives the suite {} instances",
                         e.instance, self.suite.count
                     ),
                 });
@@ -160,6 +168,14 @@ impl TrajectoryFile {
     pub fn read(path: &Path) -> Result<Self, EnvError> {
         let f: Self = read_json(path)?;
         f.check()?;
+        Ok(f)
+    }
+
+    /// Reads, parses and checks format and version only, for a reader that checks instance
+    /// indices against the suite itself (the validator names the suite's real count).
+    pub fn read_unbounded(path: &Path) -> Result<Self, EnvError> {
+        let f: Self = read_json(path)?;
+        f.check_format()?;
         Ok(f)
     }
 }

@@ -32,4 +32,7 @@ pub use independent::plan_independent;
 pub use prioritized::{plan_prioritized, PpConfig, PriorityOrder};
 pub use problem::{Algo, PlanOutcome, PlanStats, Problem, Status, DEFAULT_MAX_STEPS, D_MIN};
 pub use solve::{episode, plan_suite, InstanceStats, PlanSummary, Planner};
-pub use validate::{validate, validate_files, Report, ValidateConfig, ValidateError, Violation};
+pub use validate::{
+    validate, validate_files, CollisionEvent, Coverage, Report, ValidateConfig, ValidateError,
+    Violation,
+};

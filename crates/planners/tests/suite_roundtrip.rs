@@ -85,7 +85,18 @@ fn tampered_files_are_rejected() {
     let (traj, _) = plan_suite(&file, &inst, Some(2), &planner, DEFAULT_MAX_STEPS).unwrap();
     assert_eq!(traj.episodes.len(), 1);
     assert_eq!(traj.episodes[0].instance, 2);
-    let cfg = ValidateConfig::default();
+    // A one-instance file covers the suite only as the subset it is (issue 15: without the
+    // subset, the other five instances are missing and count as failures).
+    let whole = validate(&file, &inst, &traj, &ValidateConfig::default());
+    assert!(matches!(
+        &whole.violations[..],
+        [Violation::MissingEpisodes { instances, expected: 6 }] if instances == &[0, 1, 3, 4, 5]
+    ));
+    assert_eq!(whole.summary.success_rate, 1.0 / 6.0);
+    let cfg = ValidateConfig {
+        instances: Some(vec![2]),
+        ..ValidateConfig::default()
+    };
     assert!(validate(&file, &inst, &traj, &cfg).is_valid());
 
     let violations = |t: &TrajectoryFile| validate(&file, &inst, t, &cfg).violations;

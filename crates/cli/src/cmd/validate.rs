@@ -1,6 +1,7 @@
 //! `pglqmix validate`: check a trajectory file (from a planner or a learner's evaluation)
-//! against its suite — legal actions, starts, arrival, the environment's collision rules, the
-//! step limit, claimed outcome and metrics — and print the recomputed metrics. Exits non-zero
+//! against its suite — every instance covered (or the `--instances` subset), legal actions,
+//! starts, arrival, the environment's collision rules, the step limit, claimed outcome and
+//! metrics — and print which instances were counted and the recomputed metrics. Exits non-zero
 //! on any violation. Parsing only; the checks live in `pgl_planners::validate`.
 
 use std::path::PathBuf;
@@ -25,6 +26,10 @@ pub struct ValidateArgs {
     /// Absolute tolerance for claimed real-valued metrics.
     #[arg(long, default_value_t = 1e-4)]
     tolerance: f64,
+    /// Count only these instances (comma-separated suite indices, e.g. `3,5`); default: every
+    /// instance of the suite, a missing one being a failure.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    instances: Option<Vec<usize>>,
     /// Print the full report (per-episode metrics and violations) as JSON.
     #[arg(long)]
     json: bool,
@@ -39,6 +44,7 @@ pub fn run(args: ValidateArgs) -> anyhow::Result<()> {
         d_min: D_MIN,
         tolerance: args.tolerance,
         require_success: args.require_success,
+        instances: args.instances,
     };
     let (report, result) = match validate_files(&args.suite, &args.trajectories, &cfg) {
         Ok(r) => (r, Ok(())),
@@ -58,6 +64,7 @@ pub fn run(args: ValidateArgs) -> anyhow::Result<()> {
         outln!("{}", serde_json::to_string_pretty(&report)?)?;
     } else {
         outln!("algo                  {}", report.algo)?;
+        outln!("{}", report.coverage)?;
         outln!("{}", report.summary)?;
         for v in report.violations.iter().take(SHOWN) {
             outln!("violation: {v}")?;
