@@ -349,6 +349,38 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), Env
     })
 }
 
+/// Checks, before anything is computed, that a file could be written at `path` (what
+/// [`write_json_atomic`] will do later): `path` is not a directory, and the nearest existing
+/// ancestor of its directory is a directory in which a file can be created (a probe file is
+/// created and removed; no directory is created). The error names `path`.
+pub fn check_writable(path: &Path) -> Result<(), EnvError> {
+    let io = |source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let other = |what: &str| io(std::io::Error::other(what.to_string()));
+    if path.is_dir() {
+        return Err(other("it is a directory, not a file path"));
+    }
+    let mut dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    while !dir.exists() {
+        dir = match dir.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+    }
+    if !dir.is_dir() {
+        return Err(other(&format!("{} is not a directory", dir.display())));
+    }
+    let probe = dir.join(format!(".pgl-write-check.{}", std::process::id()));
+    std::fs::File::create(&probe).map_err(io)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
 /// Reads and parses a JSON file.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, EnvError> {
     let bytes = std::fs::read(path).map_err(|source| EnvError::Io {

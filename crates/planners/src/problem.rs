@@ -200,6 +200,9 @@ pub enum Status {
     /// The planner gave up without a budget reason (e.g. prioritised planning found no
     /// collision-free order within its restarts).
     Failed,
+    /// A UAV alone needs more moves than the step limit (`--max-steps`): no solution within
+    /// it, nothing searched.
+    StepLimit,
 }
 
 /// MAPF-style statistics of one planner run on one instance.

@@ -6,7 +6,8 @@
 //! Episode encoding: a solved instance becomes an episode with outcome `success` and, per UAV,
 //! its positions `t = 0..=c_i` (it stops at its arrival; the format extends it at its target).
 //! Independent A* paths that collide are written in full with outcome `collision`. A planner
-//! that gives up (budget, no order found) writes outcome `unsolved` with no paths. Claimed
+//! that gives up (budget, no order found) and an instance that a UAV cannot finish within the
+//! step limit even alone are written with outcome `unsolved` and no paths. Claimed
 //! metrics are the planner's own: steps = makespan, flight distance = moves per UAV, and the
 //! safety distances measured on its paths.
 
@@ -21,7 +22,7 @@ use crate::cbs::{plan_cbs, CbsConfig};
 use crate::error::PlanError;
 use crate::independent::plan_independent;
 use crate::prioritized::{plan_prioritized, PpConfig};
-use crate::problem::{PlanOutcome, PlanStats, Problem, Status, D_MIN};
+use crate::problem::{Algo, PlanOutcome, PlanStats, Problem, Status, D_MIN};
 use crate::validate::episode_metrics;
 
 /// A planner and its configuration.
@@ -46,17 +47,46 @@ impl Planner {
         }
     }
 
-    /// Plans one instance.
-    /// Plans one instance. The reported `comp_time` includes building the search tables
+    /// The outcome of an instance that a UAV cannot finish within the step limit even alone.
+    fn step_limit(&self, took: std::time::Duration) -> PlanOutcome {
+        PlanOutcome {
+            paths: None,
+            stats: PlanStats {
+                algo: match self {
+                    Planner::Astar => Algo::Astar,
+                    Planner::Pp(_) => Algo::Pp,
+                    Planner::Cbs(_) => Algo::Cbs,
+                },
+                status: Status::StepLimit,
+                optimal: false,
+                soc: None,
+                soc_lb: 0,
+                lower_bound: 0,
+                makespan: None,
+                comp_time: took.as_secs_f64(),
+                low_level_expanded: 0,
+                high_level_generated: 0,
+                colliding_pairs: 0,
+            },
+        }
+    }
+
+    /// Plans one instance. An instance that some UAV cannot finish within `max_steps` even
+    /// alone is `StepLimit` (written as `unsolved`), not an error. The reported `comp_time` includes building the search tables
     /// (neighbour table and one BFS per UAV), as a user running the planner pays it.
     pub fn plan(&self, inst: &Instance, max_steps: u32) -> Result<PlanOutcome, PlanError> {
         let clock = Instant::now();
-        let pr = Problem::new(
+        let pr = match Problem::new(
             &inst.grid,
             &inst.scenario.starts,
             &inst.scenario.targets,
             max_steps,
-        )?;
+        ) {
+            Ok(pr) => pr,
+            // Not a bad problem: no solution within this step limit.
+            Err(PlanError::TooFar { .. }) => return Ok(self.step_limit(clock.elapsed())),
+            Err(e) => return Err(e),
+        };
         let mut out = match self {
             Planner::Astar => plan_independent(&pr),
             Planner::Pp(cfg) => plan_prioritized(&pr, cfg),
@@ -72,7 +102,7 @@ pub fn episode(index: usize, inst: &Instance, out: &PlanOutcome) -> EpisodeTraje
     let outcome = match out.stats.status {
         Status::Solved => Outcome::Success,
         Status::Collides => Outcome::Collision,
-        Status::BudgetExhausted | Status::Failed => Outcome::Unsolved,
+        Status::BudgetExhausted | Status::Failed | Status::StepLimit => Outcome::Unsolved,
     };
     let Some(paths) = out.paths.as_ref().filter(|_| outcome != Outcome::Unsolved) else {
         return EpisodeTrajectory {
@@ -171,6 +201,8 @@ pub struct PlanSummary {
     pub budget_exhausted: usize,
     /// Instances given up for another reason.
     pub failed: usize,
+    /// Instances that a UAV cannot finish within the step limit even alone (unsolved).
+    pub step_limit: usize,
     /// Independent A* only: instances whose shortest paths collide.
     pub colliding: usize,
     /// Sums over solved instances.
@@ -206,6 +238,7 @@ impl PlanSummary {
                 Status::Collides => s.colliding += 1,
                 Status::BudgetExhausted => s.budget_exhausted += 1,
                 Status::Failed => s.failed += 1,
+                Status::StepLimit => s.step_limit += 1,
             }
             s.optimal += st.optimal as usize;
             s.lower_bound += st.lower_bound;
@@ -228,6 +261,9 @@ impl std::fmt::Display for PlanSummary {
         if self.budget_exhausted + self.failed > 0 {
             writeln!(f, "budget exhausted  {}", self.budget_exhausted)?;
             writeln!(f, "failed            {}", self.failed)?;
+        }
+        if self.step_limit > 0 {
+            writeln!(f, "over --max-steps  {} (unsolved)", self.step_limit)?;
         }
         writeln!(f, "soc (solved)      {}", self.soc)?;
         writeln!(f, "soc_lb (solved)   {}", self.soc_lb)?;
@@ -300,5 +336,27 @@ mod tests {
         assert!(sum.budget_exhausted > 0, "the suite should have conflicts");
         assert!(sum.lower_bound >= sum.soc_lb);
         assert!(sum.to_string().contains("proven optimal"));
+    }
+
+    #[test]
+    fn instances_beyond_the_step_limit_are_unsolved_not_an_error() {
+        let file = SuiteFile::generate(&Suite::new(10, 3, 3)).unwrap();
+        let inst = file.to_instances().unwrap();
+        for planner in [
+            Planner::Astar,
+            Planner::Pp(PpConfig::default()),
+            Planner::Cbs(CbsConfig::default()),
+        ] {
+            let (traj, stats) = plan_suite(&file, &inst, None, &planner, 2).unwrap();
+            assert_eq!(traj.episodes.len(), 3);
+            assert!(traj
+                .episodes
+                .iter()
+                .all(|e| e.outcome == Outcome::Unsolved && e.paths.is_empty()));
+            assert!(stats.iter().all(|s| s.stats.status == Status::StepLimit));
+            let sum = PlanSummary::new(planner.name(), &stats);
+            assert_eq!(sum.step_limit, 3);
+            assert!(sum.to_string().contains("over --max-steps  3 (unsolved)"));
+        }
     }
 }

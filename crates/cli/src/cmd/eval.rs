@@ -21,6 +21,8 @@ pub struct EvalArgs {
 }
 
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    // Before the evaluation, which can take minutes.
+    pgl_env::format::check_writable(&args.out)?;
     let (r, file) =
         pgl_learn::evaluate::evaluate_checkpoint(&args.checkpoint, args.suite.as_deref())
             .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;

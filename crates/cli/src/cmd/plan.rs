@@ -1,10 +1,12 @@
 //! `pglqmix plan`: solve an exported suite (or one instance of it) with a classical planner —
 //! independent A*, prioritised planning or CBS — and write the solutions as a trajectory file
 //! (format `pgl-qmix-trajectories`, docs/FORMATS.md), optionally with per-instance MAPF
-//! statistics (`soc`, `soc_lb`, `makespan`, `comp_time`, …). Parsing only; the planners and
-//! the encoding live in `pgl_planners` (`Planner`, `plan_suite`).
+//! statistics (`soc`, `soc_lb`, `makespan`, `comp_time`, …). The outputs are checked first:
+//! never the suite file itself, and writable, before anything is planned. An instance that a
+//! UAV cannot finish within `--max-steps` is written as `unsolved`. Parsing only; the planners
+//! and the encoding live in `pgl_planners` (`Planner`, `plan_suite`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -101,7 +103,32 @@ fn planner(a: &PlanArgs) -> Planner {
     }
 }
 
+/// Whether `a` and `b` name the same existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Refuses outputs that would overwrite the suite, and outputs that cannot be written, before
+/// anything is planned.
+fn check_outputs(args: &PlanArgs) -> anyhow::Result<()> {
+    for (flag, path) in
+        std::iter::once(("--out", &args.out)).chain(args.stats.iter().map(|p| ("--stats", p)))
+    {
+        anyhow::ensure!(
+            !same_file(path, &args.suite),
+            "{flag} {} is the suite file: refusing to overwrite the suite",
+            path.display()
+        );
+        pgl_env::format::check_writable(path)?;
+    }
+    Ok(())
+}
+
 pub fn run(args: PlanArgs) -> anyhow::Result<()> {
+    check_outputs(&args)?;
     let planner = planner(&args);
     let suite = SuiteFile::read(&args.suite)
         .with_context(|| format!("reading suite {}", args.suite.display()))?;
