@@ -10,7 +10,8 @@
 //! - **Steady value** = mean of the last `⌈f·n⌉` evaluations (`f` = [`CurveSpec::steady_fraction`]).
 //! - **Convergence step** = the first `s_k` after which the centred moving average `m_j`
 //!   stays within `δ = tol·|S − m_0|` of the steady value `S` for every `j ≥ k` (a settling
-//!   time: `tol` is a fraction of the total rise of the curve).
+//!   time: `tol` is a fraction of the total rise of the curve). A flat curve (`S = m_0`, no
+//!   rise) has none: it is shown as "—", like a curve that has not settled.
 //! - **First-80%-success step** = the first `s_k` with success rate `≥ 0.8` (raw curve).
 //! - **Steady / max success** = steady value / maximum of the success curve.
 
@@ -72,11 +73,12 @@ impl CurveSpec {
                 why: "must be finite and non-negative",
             });
         }
-        if !self.success_threshold.is_finite() {
+        let th = self.success_threshold;
+        if !(th > 0.0 && th <= 1.0) {
             return Err(ReportError::BadParameter {
                 name: "success_threshold",
-                value: self.success_threshold,
-                why: "must be finite",
+                value: th,
+                why: "must lie in (0, 1]: a fraction of episodes (0.8 = 80%)",
             });
         }
         let u = self.auc_step_unit;
@@ -143,13 +145,23 @@ pub fn smooth_centered(values: &[f64], h: usize) -> Vec<f64> {
         .collect()
 }
 
+/// A rise `|S − m_0|` at most this fraction of `max(1, |S|)` makes a curve flat.
+pub const FLAT_RELATIVE: f64 = 1e-9;
+
 /// The settling step of a curve (see the module docs). `None` when the smoothed curve's last
-/// point is still outside the band, i.e. the run had not converged by its end.
+/// point is still outside the band, i.e. the run had not converged by its end, and for a flat
+/// curve (no rise, [`FLAT_RELATIVE`]), which has nothing to converge to.
 pub fn convergence_step(c: &Curve, spec: &CurveSpec) -> Result<Option<f64>> {
     c.require(1)?;
     let steady = steady_mean(c, spec.steady_fraction)?;
     let m = smooth_centered(&c.values, spec.smoothing_half_width);
-    let band = spec.convergence_tolerance * (steady - m[0]).abs();
+    let rise = (steady - m[0]).abs();
+    // A flat curve never rose: there is nothing to converge to, and a settling time of its
+    // first evaluation would be a number without meaning. It gets none (shown as —).
+    if rise <= FLAT_RELATIVE * steady.abs().max(1.0) {
+        return Ok(None);
+    }
+    let band = spec.convergence_tolerance * rise;
     // Walk back from the end while inside the band; the first index of that suffix settles.
     let inside = |v: f64| (v - steady).abs() <= band;
     let suffix = m.iter().rev().take_while(|&&v| inside(v)).count();
@@ -297,12 +309,44 @@ mod tests {
     }
 
     #[test]
-    fn a_flat_curve_converges_at_its_first_evaluation() {
+    fn a_flat_curve_gets_no_convergence_step() {
+        // Issue 15: it used to "converge" at its first evaluation (0.02×10⁴ steps).
         let c = curve(&[200.0, 400.0, 600.0], &[3.0, 3.0, 3.0]);
-        assert_eq!(
-            convergence_step(&c, &CurveSpec::default()).unwrap(),
-            Some(200.0)
-        );
+        assert_eq!(convergence_step(&c, &CurveSpec::default()).unwrap(), None);
+        let c = curve(&[200.0, 400.0, 600.0], &[-200.0, -200.0, -200.0]);
+        assert_eq!(convergence_step(&c, &CurveSpec::default()).unwrap(), None);
+        // Any real rise is still measured.
+        let c = curve(&[200.0, 400.0, 600.0], &[0.0, 1.0, 1.0]);
+        assert!(convergence_step(
+            &c,
+            &CurveSpec {
+                smoothing_half_width: 0,
+                ..CurveSpec::default()
+            }
+        )
+        .unwrap()
+        .is_some());
+    }
+
+    #[test]
+    fn a_success_threshold_outside_zero_one_is_an_error() {
+        for th in [0.0, -0.5, 1.5, 80.0, f64::NAN] {
+            let spec = CurveSpec {
+                success_threshold: th,
+                ..CurveSpec::default()
+            };
+            let e = spec.validate().unwrap_err().to_string();
+            assert!(
+                e.contains("success_threshold") && e.contains("(0, 1]"),
+                "{e}"
+            );
+        }
+        assert!(CurveSpec {
+            success_threshold: 1.0,
+            ..CurveSpec::default()
+        }
+        .validate()
+        .is_ok());
     }
 
     #[test]

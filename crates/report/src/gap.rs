@@ -33,11 +33,16 @@ pub struct EpisodeGap {
 pub struct GapSummary {
     /// The policy's algorithm key.
     pub label: String,
+    /// The policy's trajectory file name, shown next to the label (several seeds of one
+    /// algorithm make distinguishable rows).
+    pub file: Option<String>,
     /// The reference's algorithm key (normally `cbs`).
     pub reference: String,
+    /// Counted instances without a policy episode (failures in `policy_success_rate`).
+    pub missing: usize,
     /// Per-episode gaps, in the policy file's order.
     pub episodes: Vec<EpisodeGap>,
-    /// Fraction of the policy's episodes that succeeded.
+    /// Fraction of the counted instances the policy solved (missing ones are failures).
     pub policy_success_rate: f64,
     /// Fraction of the same instances the reference solved.
     pub reference_success_rate: f64,
@@ -109,7 +114,9 @@ pub fn optimality_gap(policy: &TrajectorySet, reference: &TrajectorySet) -> Resu
     };
     Ok(GapSummary {
         label: policy.label.clone(),
+        file: None,
         reference: reference.label.clone(),
+        missing: 0,
         policy_success_rate: episodes.iter().filter(|g| g.policy_success).count() as f64 / n,
         reference_success_rate: episodes.iter().filter(|g| g.reference_success).count() as f64 / n,
         // Over the episodes both solved only: the "Both solved" column gives the count.
@@ -121,7 +128,26 @@ pub fn optimality_gap(policy: &TrajectorySet, reference: &TrajectorySet) -> Resu
     })
 }
 
-/// The gap table: one row per policy.
+impl GapSummary {
+    /// Counts `expected` instances in the policy's success rate: the ones it has no episode
+    /// for are failures (a file with its failures removed does not look better).
+    pub fn over_counted(mut self, expected: usize) -> Self {
+        let solved = self.episodes.iter().filter(|g| g.policy_success).count();
+        self.missing = expected.saturating_sub(self.episodes.len());
+        self.policy_success_rate = solved as f64 / expected.max(1) as f64;
+        self
+    }
+
+    /// The row label: the algorithm, and the file when known.
+    pub fn row_label(&self) -> String {
+        match &self.file {
+            Some(f) => format!("{} ({f})", display_name(&self.label)),
+            None => display_name(&self.label),
+        }
+    }
+}
+
+/// The gap table: one row per policy file.
 pub fn gap_table(rows: &[GapSummary]) -> Table {
     let reference = rows
         .first()
@@ -129,6 +155,7 @@ pub fn gap_table(rows: &[GapSummary]) -> Table {
     let cols = vec![
         Column::text("Algorithm", "algo"),
         Column::text("Episodes", "episodes"),
+        Column::text("Missing", "missing"),
         Column::new("Success (%)", "success", 0.01, 2),
         Column::new(
             &format!("{reference} success (%)"),
@@ -146,8 +173,9 @@ pub fn gap_table(rows: &[GapSummary]) -> Table {
     for r in rows {
         let one = |v: f64| Cell::Stat(MeanStd::of_values([v]));
         t.rows.push(vec![
-            Cell::Text(display_name(&r.label)),
+            Cell::Text(r.row_label()),
             Cell::Count(r.episodes.len()),
+            Cell::Count(r.missing),
             one(r.policy_success_rate),
             one(r.reference_success_rate),
             Cell::Count(r.length_ratio.n),
@@ -160,7 +188,8 @@ pub fn gap_table(rows: &[GapSummary]) -> Table {
     t.notes = vec![format!(
         "Per episode solved by both: Σ_i L_i / Σ_i L_i({reference}) (L: flight distance in \
              voxels) and Σ_i T_i / Σ_i T_i({reference}) (T: arrival step, the sum of costs); \
-             mean ± std over those episodes."
+             mean ± std over those episodes. Success is over every counted instance: a missing \
+             episode is a failure."
     )];
     t
 }
@@ -224,9 +253,14 @@ mod tests {
         assert_eq!(g.length_ratio_median, 2.0);
         let md = gap_table(&[g]).to_markdown();
         assert!(
-            md.contains("| VDN | 2 | 50.00 | 100.00 | 1 | 2.000 | 2.000 | 2.000 | 2.500 |"),
+            md.contains("| VDN | 2 | 0 | 50.00 | 100.00 | 1 | 2.000 | 2.000 | 2.000 | 2.500 |"),
             "{md}"
         );
+        // Named by file and counted over four instances: the two missing ones are failures.
+        let mut g = optimality_gap(&pol, &cbs).unwrap().over_counted(4);
+        g.file = Some("vdn-s1.json".into());
+        let md = gap_table(&[g]).to_markdown();
+        assert!(md.contains("| VDN (vdn-s1.json) | 2 | 2 | 25.00 |"), "{md}");
     }
 
     #[test]

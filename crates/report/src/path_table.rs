@@ -24,7 +24,10 @@ use crate::tables::{display_name, paper_order, Cell, Column, Table};
 pub struct MeasuredSet {
     /// Algorithm key of the file.
     pub label: String,
-    /// Episodes in the file.
+    /// The trajectory file's name, when known (a column of `episodes.csv`).
+    pub file: Option<String>,
+    /// Instances the file is counted over (its episodes by default; the pipeline sets the
+    /// suite's counted instances, so that a missing episode is a failure).
     pub total: usize,
     /// Successful episodes in the file.
     pub successes: usize,
@@ -55,6 +58,7 @@ pub fn measure_set(
     }
     Ok(MeasuredSet {
         label: set.label.clone(),
+        file: None,
         total: set.episodes.len(),
         successes: set.episodes.iter().filter(|e| e.success).count(),
         episodes,
@@ -139,6 +143,7 @@ pub fn table4(sets: &[MeasuredSet], kind: RouteKind) -> Table {
 pub fn episodes_table(sets: &[MeasuredSet]) -> Table {
     let mut cols = vec![
         Column::text("Algorithm", "algo"),
+        Column::text("File", "file"),
         Column::text("Episode", "episode"),
         Column::text("Success", "success"),
         Column::text("Sum of arrival steps", "soc"),
@@ -165,6 +170,7 @@ pub fn episodes_table(sets: &[MeasuredSet]) -> Table {
         for (index, success, m) in &s.episodes {
             let mut row = vec![
                 Cell::Text(s.label.clone()),
+                Cell::Text(s.file.clone().unwrap_or_default()),
                 Cell::Count(*index),
                 Cell::Text(success.to_string()),
                 Cell::Count(m.sum_of_arrival_steps),

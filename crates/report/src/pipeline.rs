@@ -178,6 +178,90 @@ pub struct PathsRequest {
     pub include_failed: bool,
     /// Episode (instance index) drawn for each algorithm; `None` draws nothing.
     pub plot_episode: Option<usize>,
+    /// Count only these instances (an explicit subset); `None`: every instance of the suite,
+    /// a missing episode being a failure.
+    pub instances: Option<Vec<usize>>,
+}
+
+/// The file name of `path`, for labelling rows.
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
+
+/// The instances a report counts (ascending), checked against the suite's `n` instances.
+fn counted_instances(req: &PathsRequest, n: usize) -> Result<Vec<usize>> {
+    if let Some(k) = req.plot_episode.filter(|&k| k >= n) {
+        return Err(ReportError::Mismatch(format!(
+            "--plot-episode {k} is not an instance of {}, which has {n} (0 to {})",
+            req.suite.display(),
+            n.saturating_sub(1)
+        )));
+    }
+    let Some(v) = &req.instances else {
+        return Ok((0..n).collect());
+    };
+    if let Some(&k) = v.iter().find(|&&k| k >= n) {
+        return Err(ReportError::Mismatch(format!(
+            "--instances {k} is not an instance of {}, which has {n} (0 to {})",
+            req.suite.display(),
+            n.saturating_sub(1)
+        )));
+    }
+    let mut v = v.clone();
+    v.sort_unstable();
+    v.dedup();
+    Ok(v)
+}
+
+/// Keeps the episodes of the counted instances; returns the counted instances it lacks.
+fn restrict(set: &mut crate::episodes::TrajectorySet, counted: &[usize]) -> Vec<usize> {
+    set.episodes
+        .retain(|e| counted.binary_search(&e.index).is_ok());
+    counted
+        .iter()
+        .copied()
+        .filter(|&k| set.episode(k).is_none())
+        .collect()
+}
+
+/// The Markdown line that says which instances were counted and what each file lacks.
+fn coverage_note(
+    req: &PathsRequest,
+    n: usize,
+    counted: &[usize],
+    missing: &[(String, Vec<usize>)],
+) -> String {
+    let list = |xs: &[usize]| {
+        xs.iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let mut note = match req.instances {
+        Some(_) => format!(
+            "Instances counted: {} of the suite's {n} (--instances {}).",
+            counted.len(),
+            list(counted)
+        ),
+        None => format!("Instances counted: all {n} of the suite."),
+    };
+    let lacking: Vec<String> = missing
+        .iter()
+        .filter(|(_, m)| !m.is_empty())
+        .map(|(f, m)| format!("{f} lacks {} ({})", m.len(), list(m)))
+        .collect();
+    if lacking.is_empty() {
+        note.push_str(" No episode is missing.");
+    } else {
+        note.push_str(&format!(
+            " Missing episodes count as failures: {}.",
+            lacking.join("; ")
+        ));
+    }
+    note
 }
 
 /// A file-name-safe version of a label.
@@ -200,16 +284,27 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
         return Err(ReportError::Empty("no trajectory files given".into()));
     }
     let suite = load_suite(&req.suite)?;
-    let sets = req
-        .trajectories
-        .iter()
-        .map(|t| load_trajectories(t, &suite))
-        .collect::<Result<Vec<_>>>()?;
-    let reference = req
+    let n = suite.maps.len();
+    let counted = counted_instances(req, n)?;
+    let mut missing = Vec::new();
+    let mut sets = Vec::new();
+    for t in &req.trajectories {
+        let mut set = load_trajectories(t, &suite)?;
+        missing.push((file_name(t), restrict(&mut set, &counted)));
+        sets.push(set);
+    }
+    let mut reference = req
         .reference
         .as_ref()
         .map(|r| load_trajectories(r, &suite))
         .transpose()?;
+    if let (Some(r), Some(rp)) = (&mut reference, &req.reference) {
+        let lacks = restrict(r, &counted);
+        if !req.trajectories.contains(rp) {
+            missing.push((file_name(rp), lacks));
+        }
+    }
+    let files: Vec<String> = missing.iter().map(|(f, _)| f.clone()).collect();
     // The reference is a row of Table 4 too, unless it was also given as a trajectory file.
     let mut measured_inputs: Vec<&crate::episodes::TrajectorySet> = sets.iter().collect();
     if let (Some(r), Some(rp)) = (&reference, &req.reference) {
@@ -219,7 +314,13 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
     }
     let measured = measured_inputs
         .iter()
-        .map(|s| measure_set(s, &suite.maps, &req.options, req.include_failed))
+        .zip(&files)
+        .map(|(s, f)| {
+            let mut m = measure_set(s, &suite.maps, &req.options, req.include_failed)?;
+            m.file = Some(f.clone());
+            m.total = counted.len();
+            Ok(m)
+        })
         .collect::<Result<Vec<_>>>()?;
 
     let mut o = ReportOutput::default();
@@ -227,11 +328,12 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
     let raw = table4(&measured, RouteKind::Raw);
     let mut md = format!(
         "# Path quality on {} ({} instances, {}³)\n\nDefinitions in docs/REPORT.md; smoothing: \
-         clamped uniform cubic B-spline, {} samples per step.\n\n{}\n{}",
+         clamped uniform cubic B-spline, {} samples per step. {}\n\n{}\n{}",
         suite.path.display(),
         suite.maps.len(),
         suite.size,
         req.options.samples_per_step,
+        coverage_note(req, n, &counted, &missing),
         smooth.to_markdown(),
         raw.to_markdown()
     );
@@ -241,7 +343,12 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
     if let Some(r) = &reference {
         let gaps = sets
             .iter()
-            .map(|s| optimality_gap(s, r))
+            .zip(&files)
+            .map(|(s, f)| {
+                let mut g = optimality_gap(s, r)?.over_counted(counted.len());
+                g.file = Some(f.clone());
+                Ok(g)
+            })
             .collect::<Result<Vec<_>>>()?;
         let t = gap_table(&gaps);
         md.push('\n');

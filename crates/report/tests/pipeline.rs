@@ -68,6 +68,7 @@ fn paths_report_on_an_exported_suite() {
         options: PathOptions::default(),
         include_failed: false,
         plot_episode: Some(1),
+        instances: None,
     };
     let o = paths_report(&req).unwrap();
     assert!(o.markdown.contains("Optimality gap against CBS"));
@@ -197,6 +198,7 @@ fn paths_report_rejects_routes_off_the_map() {
         options: PathOptions::default(),
         include_failed: false,
         plot_episode: None,
+        instances: None,
     };
     assert!(paths_report(&req)
         .unwrap_err()

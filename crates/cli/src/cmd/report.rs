@@ -49,7 +49,7 @@ struct CurvesArgs {
     /// Settling band of the convergence step, as a fraction of the curve's rise.
     #[arg(long, default_value_t = CurveSpec::default().convergence_tolerance)]
     tolerance: f64,
-    /// Success-rate threshold of the "first X% success" step (fraction).
+    /// Success-rate threshold of the "first X% success" step (a fraction in (0, 1]).
     #[arg(long, default_value_t = CurveSpec::default().success_threshold)]
     success_threshold: f64,
     /// Ignore evaluations after this many environment steps (a common horizon).
@@ -91,6 +91,10 @@ struct PathsArgs {
     /// Draw no trajectory figure.
     #[arg(long)]
     no_plot: bool,
+    /// Count only these instances (comma-separated suite indices, e.g. `3,5`); default: every
+    /// instance of the suite, a missing episode being a failure.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    instances: Option<Vec<usize>>,
 }
 
 fn show(o: &ReportOutput) -> std::io::Result<()> {
@@ -131,6 +135,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 },
                 include_failed: a.all_episodes,
                 plot_episode: (!a.no_plot).then_some(a.plot_episode),
+                instances: a.instances,
             };
             let o = paths_report(&req).context("report paths")?;
             show(&o)?;
