@@ -3,6 +3,7 @@
 //! library test cannot reach. Each subcommand lives in its own file under `cmd/`.
 
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 /// `println!` that returns the write's `io::Result` instead of panicking when stdout is closed
 /// (`pglqmix … | head`); `main` treats a closed pipe as a quiet success.
@@ -42,19 +43,34 @@ enum Command {
     Debug(cmd::debug::DebugArgs),
 }
 
-/// Errors print as one line per cause (`error: …: …`), never as a backtrace: bad input is the
-/// user's to fix, and the message names what is wrong.
-fn main() -> std::process::ExitCode {
+/// Errors print as one line with every cause once (`error: …: …`), never as a backtrace: bad
+/// input is the user's to fix, and the message names what is wrong. Exit status: 0 done, 1 an
+/// error, 130 a training run stopped by Ctrl-C or SIGTERM (`cmd::train::INTERRUPTED`).
+fn main() -> ExitCode {
     let cli = Cli::parse();
     match dispatch(cli.command) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(code) => code,
         // The reader went away (`| head`): whatever was asked for is done, files included.
-        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
+            eprintln!("error: {}", report(&e));
+            ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes joined by `: `, skipping a cause whose text an outer message already
+/// shows (an error type that prints its source and also returns it from `source()`).
+fn report(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !msg.contains(&text) {
+            msg.push_str(": ");
+            msg.push_str(&text);
+        }
+    }
+    msg
 }
 
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
@@ -64,14 +80,15 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
     })
 }
 
-fn dispatch(command: Command) -> anyhow::Result<()> {
+fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
+    let done = |r: anyhow::Result<()>| r.map(|()| ExitCode::SUCCESS);
     match command {
-        Command::Suite(a) => cmd::suite::run(a),
-        Command::Plan(a) => cmd::plan::run(a),
-        Command::Validate(a) => cmd::validate::run(a),
+        Command::Suite(a) => done(cmd::suite::run(a)),
+        Command::Plan(a) => done(cmd::plan::run(a)),
+        Command::Validate(a) => done(cmd::validate::run(a)),
         Command::Train(a) => cmd::train::run(a),
-        Command::Eval(a) => cmd::eval::run(a),
-        Command::Report(a) => cmd::report::run(a),
-        Command::Debug(a) => cmd::debug::run(a),
+        Command::Eval(a) => done(cmd::eval::run(a)),
+        Command::Report(a) => done(cmd::report::run(a)),
+        Command::Debug(a) => done(cmd::debug::run(a)),
     }
 }

@@ -48,7 +48,7 @@ pub enum EnvError {
         reason: String,
     },
     /// A start or target that no path connects.
-    #[error("UAV {uav}: target {target:?} is unreachable from start {start:?}")]
+    #[error("UAV {uav}: target {target} is unreachable from start {start}")]
     Unreachable {
         /// Index of the UAV.
         uav: usize,
@@ -58,7 +58,7 @@ pub enum EnvError {
         target: Pos,
     },
     /// A position outside the grid or on an obstacle where a free voxel is required.
-    #[error("{what} {pos:?} is not a free voxel of the grid")]
+    #[error("{what} {pos} is not a free voxel of the grid")]
     NotFree {
         /// Which position ("start", "target").
         what: &'static str,

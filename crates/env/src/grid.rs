@@ -21,6 +21,13 @@ pub struct Pos {
     pub z: i32,
 }
 
+/// `(x, y, z)`, as messages show a voxel.
+impl std::fmt::Display for Pos {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "({}, {}, {})", self.x, self.y, self.z)
+    }
+}
+
 impl Pos {
     /// The position `(x, y, z)`.
     pub const fn new(x: i32, y: i32, z: i32) -> Self {
@@ -146,6 +153,13 @@ pub struct Dims {
     pub ny: usize,
     /// Voxels along z.
     pub nz: usize,
+}
+
+/// `nx×ny×nz`, as messages show a grid size.
+impl std::fmt::Display for Dims {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}×{}×{}", self.nx, self.ny, self.nz)
+    }
 }
 
 impl Dims {

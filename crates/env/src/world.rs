@@ -263,7 +263,7 @@ impl Suite {
             return Err(EnvError::config(
                 "suite.size",
                 format!(
-                    "size {} disagrees with world.map.dims {:?}",
+                    "size {} disagrees with world.map.dims {}",
                     self.size, self.world.map.dims
                 ),
             ));

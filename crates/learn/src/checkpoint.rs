@@ -165,8 +165,17 @@ pub fn save_weights(
     state: &TrainState,
 ) -> Result<(), LearnError> {
     let tmp = fresh_tmp(dir)?;
-    write_common(&tmp, cfg, learner, state)?;
+    discard_on_error(&tmp, write_common(&tmp, cfg, learner, state))?;
     swap_in(&tmp, dir)
+}
+
+/// Removes the half-written `tmp` when writing it failed (a full disk must not keep megabytes
+/// of a checkpoint that will never be swapped in), and passes the result on.
+fn discard_on_error(tmp: &Path, r: Result<(), LearnError>) -> Result<(), LearnError> {
+    if r.is_err() {
+        let _ = std::fs::remove_dir_all(tmp);
+    }
+    r
 }
 
 /// Writes a full checkpoint (the `last` one) from which training resumes exactly.
@@ -180,7 +189,21 @@ pub fn save_full(
     action_log: &[u8],
 ) -> Result<(), LearnError> {
     let tmp = fresh_tmp(dir)?;
-    write_common(&tmp, cfg, learner, state)?;
+    let r = write_full(&tmp, cfg, learner, state, replay, acting, action_log);
+    discard_on_error(&tmp, r)?;
+    swap_in(&tmp, dir)
+}
+
+fn write_full(
+    tmp: &Path,
+    cfg: &TrainConfig,
+    learner: &QLearner,
+    state: &TrainState,
+    replay: &ReplayBuffer,
+    acting: &AgentState,
+    action_log: &[u8],
+) -> Result<(), LearnError> {
+    write_common(tmp, cfg, learner, state)?;
     let p = tmp.join("target.safetensors");
     save_checkpoint(&p, &learner.target, None).map_err(nn(&p))?;
     let p = tmp.join("acting.safetensors");
@@ -199,8 +222,7 @@ pub fn save_full(
         .map_err(|e| LearnError::io(&p, e.into_error()))?
         .sync_all()
         .map_err(|e| LearnError::io(&p, e))?;
-    write_atomic(&tmp.join("actions.bin"), action_log)?;
-    swap_in(&tmp, dir)
+    write_atomic(&tmp.join("actions.bin"), action_log)
 }
 
 /// The directory to read a checkpoint `dir` from: itself, or the `.old` copy left by a crash in
@@ -219,10 +241,15 @@ fn readable(dir: &Path) -> Result<PathBuf, LearnError> {
     )))
 }
 
+/// Whether `dir` (or its `.old` copy) holds a checkpoint.
+pub fn exists(dir: &Path) -> bool {
+    readable(dir).is_ok()
+}
+
 /// Reads the config of the checkpoint in `dir`.
 pub fn load_config(dir: &Path) -> Result<TrainConfig, LearnError> {
     let d = readable(dir)?;
-    Ok(TrainConfig::from_file(&d.join("config.toml"))?)
+    Ok(TrainConfig::from_run_file(&d.join("config.toml"))?)
 }
 
 /// Reads the progress record of the checkpoint in `dir`.

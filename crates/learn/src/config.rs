@@ -11,18 +11,28 @@ use std::path::{Path, PathBuf};
 /// Errors from loading or validating a [`TrainConfig`].
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config {path}: {source}")]
+    // The cause is part of the message and not also returned by `source()`, so a chained
+    // report (`anyhow`'s `{:#}`) prints it once.
+    #[error("cannot read config {path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
-    #[error("invalid TOML in {origin}: {source}")]
+    #[error("invalid TOML in {origin}: {error}")]
     Parse {
         origin: String,
-        source: toml::de::Error,
+        error: toml::de::Error,
     },
     #[error("invalid config value `{field}`: {reason}")]
     Invalid { field: &'static str, reason: String },
+}
+
+/// Reads a config file's text.
+fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// Every knob of a training run. `TrainConfig::default()` is the paper's setup: PGL-QMIX on the
@@ -67,8 +77,10 @@ pub struct TrainConfig {
     /// Table 1: initial learning rate of Adam.
     pub lr: f32,
     /// Learning rate at `total_steps`, reached by linear decay from `lr` (the paper says only
-    /// "initial"; the decay is ours). Equal to `lr` for a constant rate.
-    pub lr_final: f32,
+    /// "initial"; the decay is ours). Equal to `lr` for a constant rate. Unset: a tenth of `lr`
+    /// (see [`TrainConfig::lr_end`]; 5e-5 for the default 5e-4).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_final: Option<f32>,
     /// Global-norm gradient clip (PyMARL's `grad_norm_clip` 10).
     pub grad_clip: f32,
     /// Soft target update rate per learner update: θ⁻ ← τθ + (1−τ)θ⁻ (the paper says "soft
@@ -129,7 +141,7 @@ impl Default for TrainConfig {
             epsilon_min: 0.01,
             epsilon_anneal_steps: 50_000,
             lr: 5e-4,
-            lr_final: 5e-5,
+            lr_final: None,
             grad_clip: 10.0,
             tau: 0.005,
             n_envs: 8,
@@ -146,36 +158,127 @@ impl Default for TrainConfig {
             checkpoint_interval: 10_000,
             env: EnvConfig::default(),
         }
+        .resolved()
     }
 }
 
 impl TrainConfig {
-    /// Parses a TOML document that overrides fields of the defaults; unknown keys are errors.
-    /// `origin` names the source in error messages.
+    /// Parses a TOML document that overrides fields of the defaults; unknown keys are errors,
+    /// and so is an `env` setting that the run decides itself (map size, prior, shaping
+    /// discount) unless it equals what the run sets. `origin` names the source in error
+    /// messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let cfg: TrainConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
+        let cfg = Self::parse(text, origin)?;
+        let doc: toml::Table = toml::from_str(text).map_err(|error| ConfigError::Parse {
             origin: origin.to_string(),
-            source,
+            error,
         })?;
+        cfg.check_overrides(&doc)?;
+        let cfg = cfg.resolved();
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Reads and validates a TOML experiment file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        Self::from_toml_str(&read(path)?, &path.display().to_string())
     }
 
-    /// The resolved config as TOML (what `config.toml` of a run directory holds).
+    /// Reads the `config.toml` a run or checkpoint directory holds. Files written before the
+    /// overridden `env` fields were resolved on save carry stale values there (e.g. a 20³
+    /// `env.world.map.dims` beside `grid = 30`); the run always overrode them, so they are
+    /// ignored here instead of rejected.
+    pub fn from_run_file(path: &Path) -> Result<Self, ConfigError> {
+        let cfg = Self::parse(&read(path)?, &path.display().to_string())?.resolved();
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|error| ConfigError::Parse {
+            origin: origin.to_string(),
+            error,
+        })
+    }
+
+    /// `self` with `env` holding what the run uses ([`TrainConfig::env_config`]), so that
+    /// `config.toml` shows the real map size, prior switch and shaping discount.
+    pub fn resolved(mut self) -> Self {
+        self.env = self.env_config();
+        self
+    }
+
+    /// Rejects an `env` setting in `doc` that [`TrainConfig::env_config`] would override with a
+    /// different value.
+    fn check_overrides(&self, doc: &toml::Table) -> Result<(), ConfigError> {
+        let given = |path: &[&str]| {
+            let mut v = doc.get(path[0]);
+            for key in &path[1..] {
+                v = v.and_then(|t| t.get(*key));
+            }
+            v.is_some()
+        };
+        let run = self.env_config();
+        let conflict =
+            |field: &'static str, reason: String| Err(ConfigError::Invalid { field, reason });
+        let dims = self.env.world.map.dims;
+        if given(&["env", "world", "map", "dims"]) && dims != run.world.map.dims {
+            return conflict(
+                "env.world.map.dims",
+                format!(
+                    "{dims} conflicts with grid = {} (the run's map is {}); set only grid",
+                    self.grid, run.world.map.dims
+                ),
+            );
+        }
+        let prior = self.env.prior.enabled;
+        if given(&["env", "prior", "enabled"]) && prior != run.prior.enabled {
+            return conflict(
+                "env.prior.enabled",
+                format!(
+                    "{prior} conflicts with algo = \"{}\" (which sets it to {}); set only algo",
+                    self.algo, run.prior.enabled
+                ),
+            );
+        }
+        let g = self.env.reward.gamma;
+        if given(&["env", "reward", "gamma"]) && g != run.reward.gamma {
+            return conflict(
+                "env.reward.gamma",
+                format!(
+                    "{g} conflicts with shaping_gamma = {} (which sets it); set only shaping_gamma",
+                    self.shaping_gamma
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// The resolved config as TOML (what `config.toml` of a run directory holds). Every number
+    /// that came from an `f32` is written in its shortest decimal form (`gamma = 0.99`, not
+    /// `0.9900000095367432`); the text reads back to an equal config.
     pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("TrainConfig always serialises to TOML")
+        let me = self.clone().resolved();
+        let plain = toml::to_string(&me).expect("TrainConfig always serialises to TOML");
+        let mut value = toml::Table::try_from(&me).expect("TrainConfig is a TOML table");
+        crate::toml_float::shorten_floats(&mut value);
+        let short = toml::to_string(&value).expect("a TOML table serialises");
+        // A field of type f64 that happens to hold an f32 value would be shortened too; keep
+        // the exact text in that (unseen) case.
+        match Self::parse(&short, "") {
+            Ok(back) if back == me => short,
+            _ => plain,
+        }
     }
 
-    /// Checks every field's range; the error names the field.
+    /// The learning rate at the end of the schedule: `lr_final`, or a tenth of `lr` (taken in
+    /// decimal, so 5e-4 gives exactly the `f32` 5e-5).
+    pub fn lr_end(&self) -> f32 {
+        self.lr_final
+            .unwrap_or_else(|| format!("{}e-1", self.lr).parse().unwrap_or(self.lr / 10.0))
+    }
+
+    /// Checks every field's range; the error names the field and shows its value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         fn bad(field: &'static str, reason: impl Into<String>) -> Result<(), ConfigError> {
             Err(ConfigError::Invalid {
@@ -187,12 +290,12 @@ impl TrainConfig {
             return bad("grid", format!("{} is too small (at least 4)", self.grid));
         }
         if self.total_steps == 0 {
-            return bad("total_steps", "must be positive");
+            return bad("total_steps", "0 must be positive");
         }
         if !(0.0..=1.0).contains(&self.shaping_gamma) {
             return bad(
                 "shaping_gamma",
-                format!("must be in [0, 1], got {}", self.shaping_gamma),
+                format!("{} is outside [0, 1]", self.shaping_gamma),
             );
         }
         if !(0.0..=1.0).contains(&self.gamma) {
@@ -208,49 +311,60 @@ impl TrainConfig {
             );
         }
         let unit = 0.0..=1.0;
-        if !unit.contains(&self.epsilon_start)
-            || !unit.contains(&self.epsilon_min)
-            || self.epsilon_min > self.epsilon_start
-        {
+        if !unit.contains(&self.epsilon_start) {
             return bad(
-                "epsilon_min",
-                "need 0 <= epsilon_min <= epsilon_start <= 1".to_string(),
+                "epsilon_start",
+                format!("{} is outside [0, 1]", self.epsilon_start),
             );
         }
-        if !(self.lr > 0.0 && self.lr_final > 0.0 && self.lr_final <= self.lr) {
-            return bad("lr_final", "need 0 < lr_final <= lr");
+        if !unit.contains(&self.epsilon_min) || self.epsilon_min > self.epsilon_start {
+            return bad(
+                "epsilon_min",
+                format!(
+                    "{} is outside [0, epsilon_start = {}]",
+                    self.epsilon_min, self.epsilon_start
+                ),
+            );
         }
-        if self.grad_clip.is_nan() || self.grad_clip <= 0.0 {
-            return bad("grad_clip", "must be positive");
+        if !(self.lr > 0.0 && self.lr.is_finite()) {
+            return bad("lr", format!("{} must be a positive number", self.lr));
+        }
+        let end = self.lr_end();
+        if !(end > 0.0 && end <= self.lr) {
+            return bad(
+                "lr_final",
+                format!("{end} is outside (0, lr = {}]", self.lr),
+            );
+        }
+        if !(self.grad_clip > 0.0) {
+            return bad("grad_clip", format!("{} must be positive", self.grad_clip));
         }
         if !(self.tau > 0.0 && self.tau <= 1.0) {
             return bad("tau", format!("{} is outside (0, 1]", self.tau));
         }
         if self.n_envs == 0 {
-            return bad("n_envs", "must be positive");
+            return bad("n_envs", "0 must be positive");
         }
         if !(self.updates_per_episode >= 0.0 && self.updates_per_episode.is_finite()) {
-            return bad("updates_per_episode", "must be a finite number >= 0");
-        }
-        if self.eval_interval == 0 || self.eval_count == 0 {
             return bad(
-                "eval_interval",
-                "eval_interval and eval_count must be positive",
+                "updates_per_episode",
+                format!("{} must be a finite number >= 0", self.updates_per_episode),
             );
         }
         for (field, v) in [
-            ("lstm_hidden", self.lstm_hidden),
-            ("fc_hidden", self.fc_hidden),
-            ("gru_hidden", self.gru_hidden),
-            ("qmix_embed", self.qmix_embed),
-            ("hypernet_hidden", self.hypernet_hidden),
+            ("total_steps", self.total_steps),
+            ("eval_interval", self.eval_interval),
+            ("eval_count", self.eval_count as u64),
+            ("lstm_hidden", self.lstm_hidden as u64),
+            ("fc_hidden", self.fc_hidden as u64),
+            ("gru_hidden", self.gru_hidden as u64),
+            ("qmix_embed", self.qmix_embed as u64),
+            ("hypernet_hidden", self.hypernet_hidden as u64),
+            ("checkpoint_interval", self.checkpoint_interval),
         ] {
             if v == 0 {
-                return bad(field, "must be positive");
+                return bad(field, "0 must be positive");
             }
-        }
-        if self.checkpoint_interval == 0 {
-            return bad("checkpoint_interval", "must be positive");
         }
         self.env_config()
             .validate()
@@ -282,10 +396,11 @@ impl TrainConfig {
         self.epsilon_start + (self.epsilon_min - self.epsilon_start) * frac
     }
 
-    /// Learning rate at `env_steps`: linear from `lr` to `lr_final` over `total_steps`.
+    /// Learning rate at `env_steps`: linear from `lr` to [`TrainConfig::lr_end`] over
+    /// `total_steps`.
     pub fn lr_at(&self, env_steps: u64) -> f32 {
         let frac = (env_steps as f64 / self.total_steps as f64).min(1.0) as f32;
-        self.lr + (self.lr_final - self.lr) * frac
+        self.lr + (self.lr_end() - self.lr) * frac
     }
 }
 
@@ -396,5 +511,83 @@ mod tests {
         assert_eq!(c.lr_at(0), 5e-4);
         assert!((c.lr_at(150_000) - 5e-5).abs() < 1e-9);
         assert!((c.lr_at(300_000) - 5e-5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_bad_lr_names_lr_and_its_value_and_lr_final_follows_lr() {
+        for (text, value) in [("lr = -0.001\n", "-0.001"), ("lr = nan\n", "NaN")] {
+            let e = TrainConfig::from_toml_str(text, "x.toml").unwrap_err();
+            assert!(matches!(e, ConfigError::Invalid { field: "lr", .. }), "{e}");
+            let msg = e.to_string();
+            assert!(msg.contains("`lr`") && msg.contains(value), "{msg}");
+        }
+        // The schedule's end defaults to a tenth of lr, so a small lr is valid.
+        let c = TrainConfig::from_toml_str("lr = 1e-5\n", "x.toml").unwrap();
+        assert_eq!(c.lr_end(), 1e-6);
+        // The default's end is exactly the f32 5e-5 (the default run's numbers are unchanged).
+        assert_eq!(TrainConfig::default().lr_end(), 5e-5);
+        assert_eq!(TrainConfig::default().lr_final, None);
+        let e = TrainConfig::from_toml_str("lr = 1e-5\nlr_final = 1e-4\n", "x").unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("`lr_final`") && msg.contains("0.0001"),
+            "{msg}"
+        );
+        // A written lr_final round-trips; an unset one stays unset.
+        let c = TrainConfig::from_toml_str("lr_final = 5e-4\n", "x").unwrap();
+        assert_eq!(TrainConfig::from_toml_str(&c.to_toml(), "x").unwrap(), c);
+        assert!(!TrainConfig::default().to_toml().contains("lr_final"));
+    }
+
+    #[test]
+    fn settings_the_run_overrides_conflict_unless_equal() {
+        let e = TrainConfig::from_toml_str(
+            "grid = 20\n[env.world.map.dims]\nnx = 30\nny = 30\nnz = 30\n",
+            "x.toml",
+        )
+        .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("env.world.map.dims")
+                && msg.contains("30×30×30")
+                && msg.contains("grid = 20"),
+            "{msg}"
+        );
+        TrainConfig::from_toml_str(
+            "grid = 30\n[env.world.map.dims]\nnx = 30\nny = 30\nnz = 30\n",
+            "x",
+        )
+        .unwrap();
+        let e = TrainConfig::from_toml_str("algo = \"vdn\"\n[env.prior]\nenabled = true\n", "x")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("env.prior.enabled") && e.to_string().contains("vdn"),
+            "{e}"
+        );
+        let e = TrainConfig::from_toml_str("[env.reward]\ngamma = 0.99\n", "x").unwrap_err();
+        assert!(e.to_string().contains("shaping_gamma = 1"), "{e}");
+        TrainConfig::from_toml_str("shaping_gamma = 0.99\n[env.reward]\ngamma = 0.99\n", "x")
+            .unwrap();
+        // A run directory's config.toml from before this check (20³ dims beside grid = 30)
+        // still loads as a run file.
+        let old = "grid = 30\n[env.world.map.dims]\nnx = 20\nny = 20\nnz = 20\n";
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("config.toml");
+        std::fs::write(&p, old).unwrap();
+        let c = TrainConfig::from_run_file(&p).unwrap();
+        assert_eq!(c.env.world.map.dims, Dims::cube(30));
+    }
+
+    #[test]
+    fn config_toml_has_no_f32_noise_and_round_trips() {
+        let mut c = TrainConfig::default();
+        c.grid = 30;
+        c.tau = 0.007;
+        let text = c.to_toml();
+        assert!(text.contains("\ngamma = 0.99\n"), "{text}");
+        assert!(text.contains("\ntau = 0.007\n"), "{text}");
+        assert!(!text.contains("00000"), "{text}");
+        let back = TrainConfig::from_toml_str(&text, "round trip").unwrap();
+        assert_eq!(back, c.resolved());
     }
 }

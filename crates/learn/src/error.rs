@@ -3,15 +3,17 @@
 
 use std::path::PathBuf;
 
-/// Everything that can go wrong in training, evaluation or checkpoint I/O.
+/// Everything that can go wrong in training, evaluation or checkpoint I/O. A variant that prints
+/// its cause does not also return it from `source()` (and a transparent one forwards both), so
+/// a chained report prints each cause once.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
-    #[error("I/O error on {path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("shape mismatch: {0}")]
     Shape(String),
@@ -19,16 +21,26 @@ pub enum LearnError {
     Checkpoint(String),
     #[error("environment error: {0}")]
     Env(String),
-    #[error("network error: {0}")]
+    #[error(transparent)]
     Nn(#[from] pgl_nn::NnError),
+    /// The run directory is in use by another live process (see `runlock.rs`).
+    #[error("{path} is in use by process {pid} (remove {lock} only if that process is not training this run)")]
+    Locked {
+        path: PathBuf,
+        pid: u32,
+        lock: PathBuf,
+    },
+    /// The configuration needs more memory than the machine has (see `memory.rs`).
+    #[error("{0}")]
+    Memory(String),
 }
 
 impl LearnError {
     /// Wraps an I/O error with the path it concerns.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
         LearnError::Io {
             path: path.into(),
-            source,
+            error,
         }
     }
 }

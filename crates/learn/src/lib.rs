@@ -12,7 +12,8 @@
 //! - [`replay`], [`rollout`], [`evaluate`]: episode replay, batched ε-greedy collection, batched
 //!   greedy evaluation on a fixed suite.
 //! - [`trainer`], [`rundir`], [`checkpoint`]: the training loop, run directories
-//!   (config, metrics.csv, summary) and exact-resume checkpoints.
+//!   (config, metrics.csv, summary) and exact-resume checkpoints; [`runlock`]: one process per
+//!   run directory; [`memory`]: the memory a config needs, checked before anything is built.
 //!
 //! Formats and measured results: docs/LEARN.md.
 
@@ -23,11 +24,14 @@ pub mod config;
 pub mod error;
 pub mod evaluate;
 pub mod ff;
+pub mod memory;
 pub mod mixers;
 pub mod q_learner;
 pub mod replay;
 pub mod rollout;
 pub mod rundir;
+pub mod runlock;
+mod toml_float;
 pub mod trainer;
 
 pub use algo::{AgentKind, Algo, AlgoSpec, MixerKind};

@@ -4,11 +4,16 @@
 //! loop:  rollout.step (one network call, n_envs transitions)  →  finished episodes → replay
 //!        every 1/updates_per_episode episodes: replay.sample_groups → learner.update_groups
 //!        every eval_interval env steps: evaluator.run → metrics.csv row (+ best checkpoint)
-//!        every checkpoint_interval env steps, on stop and at the end: last checkpoint
+//!        at the first evaluation, every checkpoint_interval env steps, on stop and at the
+//!        end: last checkpoint
+//! end:   an evaluation at total_steps when the last one was earlier
 //! ```
 //!
 //! A run is created in a fresh run directory or resumed from one; a resumed run continues
-//! exactly where its `last` checkpoint stood (same metrics rows apart from wall times).
+//! exactly where its `last` checkpoint stood (same metrics rows apart from wall times), and a
+//! run directory without a checkpoint yet restarts from step 0 with its `config.toml`. Every
+//! network, environment and suite is built (and the memory estimate checked) before a file is
+//! written, so a config that cannot run leaves nothing behind.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,7 +30,8 @@ use crate::evaluate::{EvalResult, Evaluator};
 use crate::q_learner::{NetDims, QLearner};
 use crate::replay::ReplayBuffer;
 use crate::rollout::Rollout;
-use crate::rundir::{MetricsRow, RunDir, Summary};
+use crate::rundir::{self, MetricsRow, RunDir, Summary};
+use crate::runlock::RunLock;
 
 /// Something the loop reports to its caller (the CLI's progress bar or log lines).
 #[derive(Debug)]
@@ -64,6 +70,7 @@ pub struct Trainer {
     state: TrainState,
     run: RunDir,
     last_loss: f32,
+    restarted: bool,
 }
 
 /// The seed of the exploration / replay-sampling stream, apart from the network's and the maps'.
@@ -74,9 +81,14 @@ fn rng_for(seed: u64) -> ChaCha8Rng {
 }
 
 impl Trainer {
-    /// Builds networks, environments and the evaluation suite for `cfg` (no run directory yet).
-    fn build(cfg: &TrainConfig, run: RunDir) -> Result<Self, LearnError> {
+    /// Builds networks, environments and the evaluation suite for `cfg`, then opens the run
+    /// directory with `open` (so a failure to build writes nothing).
+    fn build(
+        cfg: &TrainConfig,
+        open: impl FnOnce() -> Result<RunDir, LearnError>,
+    ) -> Result<Self, LearnError> {
         cfg.validate()?;
+        crate::memory::check(cfg)?;
         let env_cfg: EnvConfig = cfg.env_config();
         let suite = Evaluator::suite_for(&env_cfg, cfg.grid, cfg.eval_seed, cfg.eval_count);
         let evaluator = Evaluator::from_suite(&env_cfg, &suite)?;
@@ -107,6 +119,7 @@ impl Trainer {
             time_update_s: 0.0,
             time_eval_s: 0.0,
         };
+        let run = open()?;
         Ok(Self {
             cfg: cfg.clone(),
             learner,
@@ -117,23 +130,42 @@ impl Trainer {
             state,
             run,
             last_loss: f32::NAN,
+            restarted: false,
         })
     }
 
     /// A new run in the fresh directory `root`.
     pub fn create(cfg: &TrainConfig, root: &Path) -> Result<Self, LearnError> {
         cfg.validate()?;
-        let run = RunDir::create(root, cfg)?;
-        Self::build(cfg, run)
+        RunDir::check_fresh(root)?;
+        Self::build(cfg, || RunDir::create(root, cfg))
     }
 
-    /// Continues the run in `root` from its `last` checkpoint.
+    /// Continues the run in `root` from its `last` checkpoint, or restarts it from step 0 with
+    /// its `config.toml` when it has none yet (a run stopped before its first checkpoint).
     pub fn resume(root: &Path) -> Result<Self, LearnError> {
+        let config = root.join("config.toml");
+        if !config.is_file() {
+            return Err(LearnError::Checkpoint(format!(
+                "{} holds no run (no config.toml)",
+                root.display()
+            )));
+        }
+        let lock = RunLock::acquire(root)?;
         let ck = root.join("checkpoints").join("last");
+        if !checkpoint::exists(&ck) {
+            let cfg = TrainConfig::from_run_file(&config)?;
+            let mut me = Self::build(&cfg, || {
+                rundir::discard_progress(root)?;
+                RunDir::reopen(lock, root, 0)
+            })?;
+            me.restarted = true;
+            return Ok(me);
+        }
         let cfg = checkpoint::load_config(&ck)?;
         let restored = checkpoint::load_full(&ck)?;
-        let run = RunDir::reopen(root, restored.state.env_steps)?;
-        let mut me = Self::build(&cfg, run)?;
+        let steps = restored.state.env_steps;
+        let mut me = Self::build(&cfg, || RunDir::reopen(lock, root, steps))?;
         checkpoint::load_weights(&ck, &mut me.learner)?;
         if restored.replay.shape() != me.rollout.shape() {
             return Err(LearnError::Checkpoint(
@@ -155,6 +187,11 @@ impl Trainer {
         me.learner.updates = restored.state.updates;
         me.state = restored.state;
         Ok(me)
+    }
+
+    /// Whether [`Trainer::resume`] found no checkpoint and restarted the run from step 0.
+    pub fn restarted(&self) -> bool {
+        self.restarted
     }
 
     pub fn run_dir(&self) -> &Path {
@@ -226,36 +263,20 @@ impl Trainer {
             self.state.time_update_s += t.elapsed().as_secs_f64();
 
             let k = self.cfg.eval_interval;
-            if self.state.env_steps / k > before / k {
-                let r = self.evaluator.run(&self.learner)?;
-                self.state.time_eval_s += r.wall_s;
-                let row = self.metrics_row(&r, eps, wall(&session));
-                self.run.append_metrics(&row)?;
-                self.state.last_row = Some(row.to_csv());
+            let first_eval = self.state.last_row.is_none();
+            let evaluated = self.state.env_steps / k > before / k;
+            if evaluated {
+                let row = self.evaluate(eps, wall(&session))?;
                 progress.last_success = Some(row.eval_success_rate);
-                let better = match self.state.best() {
-                    None => true,
-                    Some(b) => {
-                        (row.eval_success_rate, row.eval_return_mean)
-                            > (b.eval_success_rate, b.eval_return_mean)
-                    }
-                };
-                if better {
-                    self.state.best_row = Some(row.to_csv());
-                    self.state.wall_s = wall(&session);
-                    self.state.rng = RngState::of(&self.rng);
-                    checkpoint::save_weights(
-                        &self.run.checkpoint_dir("best"),
-                        &self.cfg,
-                        &self.learner,
-                        &self.state,
-                    )?;
-                }
                 on_event(Event::Eval(&row));
             }
-            let c = self.cfg.checkpoint_interval;
-            if self.state.env_steps / c > before / c && self.state.env_steps < self.cfg.total_steps
-            {
+            if rundir::last_checkpoint_due(
+                before,
+                self.state.env_steps,
+                self.cfg.checkpoint_interval,
+                self.cfg.total_steps,
+                evaluated && first_eval,
+            ) {
                 self.save_last(wall(&session))?;
                 on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
             }
@@ -265,6 +286,16 @@ impl Trainer {
             progress.epsilon = eps;
             progress.loss = self.last_loss;
             on_event(Event::Step(&progress));
+        }
+        // A total that is not a multiple of eval_interval still ends with an evaluation.
+        let evaluated_here = self
+            .state
+            .last()
+            .is_some_and(|r| r.env_steps == self.state.env_steps);
+        if finished && !evaluated_here {
+            let eps = self.cfg.epsilon_at(self.state.env_steps);
+            let row = self.evaluate(eps, wall(&session))?;
+            on_event(Event::Eval(&row));
         }
         self.save_last(wall(&session))?;
         on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
@@ -285,6 +316,34 @@ impl Trainer {
         };
         self.run.write_summary(&summary)?;
         Ok(summary)
+    }
+
+    /// Runs the evaluation suite, appends its row and saves `best` when it is the best so far.
+    fn evaluate(&mut self, eps: f32, wall_s: f64) -> Result<MetricsRow, LearnError> {
+        let r = self.evaluator.run(&self.learner)?;
+        self.state.time_eval_s += r.wall_s;
+        let row = self.metrics_row(&r, eps, wall_s);
+        self.run.append_metrics(&row)?;
+        self.state.last_row = Some(row.to_csv());
+        let better = match self.state.best() {
+            None => true,
+            Some(b) => {
+                (row.eval_success_rate, row.eval_return_mean)
+                    > (b.eval_success_rate, b.eval_return_mean)
+            }
+        };
+        if better {
+            self.state.best_row = Some(row.to_csv());
+            self.state.wall_s = wall_s;
+            self.state.rng = RngState::of(&self.rng);
+            checkpoint::save_weights(
+                &self.run.checkpoint_dir("best"),
+                &self.cfg,
+                &self.learner,
+                &self.state,
+            )?;
+        }
+        Ok(row)
     }
 
     fn metrics_row(&mut self, r: &EvalResult, epsilon: f32, wall_s: f64) -> MetricsRow {

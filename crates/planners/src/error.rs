@@ -18,7 +18,7 @@ pub enum PlanError {
         targets: usize,
     },
     /// A start or target outside the grid.
-    #[error("UAV {agent}: {what} {pos:?} is outside the grid")]
+    #[error("UAV {agent}: {what} {pos} is outside the grid")]
     OutOfBounds {
         /// The UAV.
         agent: usize,
@@ -28,7 +28,7 @@ pub enum PlanError {
         pos: Pos,
     },
     /// A start or target on an obstacle voxel.
-    #[error("UAV {agent}: {what} {pos:?} is an obstacle voxel")]
+    #[error("UAV {agent}: {what} {pos} is an obstacle voxel")]
     Blocked {
         /// The UAV.
         agent: usize,
@@ -38,7 +38,7 @@ pub enum PlanError {
         pos: Pos,
     },
     /// Two UAVs share a start or a target.
-    #[error("UAVs {a} and {b} share the {what} {pos:?}")]
+    #[error("UAVs {a} and {b} share the {what} {pos}")]
     Shared {
         /// The first UAV.
         a: usize,
@@ -50,7 +50,7 @@ pub enum PlanError {
         pos: Pos,
     },
     /// No path connects a UAV's start to its target.
-    #[error("UAV {agent}: target {target:?} is unreachable from start {start:?}")]
+    #[error("UAV {agent}: target {target} is unreachable from start {start}")]
     Unreachable {
         /// The UAV.
         agent: usize,
@@ -60,9 +60,7 @@ pub enum PlanError {
         target: Pos,
     },
     /// Even alone, a UAV cannot arrive within the step limit.
-    #[error(
-        "UAV {agent}: target {target:?} needs {needed} moves, more than the step limit {limit}"
-    )]
+    #[error("UAV {agent}: target {target} needs {needed} moves, more than the step limit {limit}")]
     TooFar {
         /// The UAV.
         agent: usize,

@@ -1,17 +1,40 @@
 //! `pglqmix eval`: greedy evaluation of a checkpoint (or a run directory's best checkpoint) on
 //! a suite, writing trajectories in the format the planners and the validator share. All logic
-//! is `pgl_learn::evaluate::evaluate_checkpoint`.
+//! is `pgl_learn::evaluate::evaluate_checkpoint`; this file only picks the checkpoint of a run
+//! directory (`--which`) and says which one it used.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, ValueEnum};
+
+/// Which checkpoint of a run directory to evaluate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Which {
+    /// The best evaluation so far (by success rate, then return).
+    Best,
+    /// The latest checkpoint.
+    Last,
+}
+
+impl Which {
+    fn name(self) -> &'static str {
+        match self {
+            Which::Best => "best",
+            Which::Last => "last",
+        }
+    }
+}
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// Checkpoint directory, or a run directory (its checkpoints/best, else checkpoints/last).
+    /// Checkpoint directory, or a run directory (its checkpoints/best, else checkpoints/last;
+    /// see --which).
     #[arg(long)]
     pub checkpoint: PathBuf,
+    /// With a run directory: evaluate its `best` or its `last` checkpoint.
+    #[arg(long, value_enum)]
+    pub which: Option<Which>,
     /// Suite file (`pglqmix suite export`); default: the run's own evaluation suite.
     #[arg(long)]
     pub suite: Option<PathBuf>,
@@ -20,10 +43,45 @@ pub struct EvalArgs {
     pub out: PathBuf,
 }
 
+/// The checkpoint directory to evaluate and a note saying which one it is.
+fn pick(dir: &Path, which: Option<Which>) -> anyhow::Result<(PathBuf, String)> {
+    let ck = dir.join("checkpoints");
+    if !ck.is_dir() {
+        if let Some(w) = which {
+            anyhow::bail!(
+                "--which {}: {} is not a run directory (it has no checkpoints/)",
+                w.name(),
+                dir.display()
+            );
+        }
+        let d = pgl_learn::evaluate::resolve_checkpoint(dir)?;
+        return Ok((d.clone(), format!("checkpoint {}", d.display())));
+    }
+    let found = |w: Which| ck.join(w.name()).join("model.safetensors").exists();
+    let w = match which {
+        Some(w) if found(w) => w,
+        Some(w) => anyhow::bail!(
+            "--which {}: {} has no {} checkpoint",
+            w.name(),
+            dir.display(),
+            w.name()
+        ),
+        None if found(Which::Best) => Which::Best,
+        None if found(Which::Last) => Which::Last,
+        None => anyhow::bail!("{} has no checkpoint yet", dir.display()),
+    };
+    let d = ck.join(w.name());
+    Ok((
+        d.clone(),
+        format!("checkpoint {} (the run's {})", d.display(), w.name()),
+    ))
+}
+
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
-    let (r, file) =
-        pgl_learn::evaluate::evaluate_checkpoint(&args.checkpoint, args.suite.as_deref())
-            .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
+    let (ck, note) = pick(&args.checkpoint, args.which)?;
+    eprintln!("evaluating {note}");
+    let (r, file) = pgl_learn::evaluate::evaluate_checkpoint(&ck, args.suite.as_deref())
+        .with_context(|| format!("evaluating {}", ck.display()))?;
     file.write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     outln!(

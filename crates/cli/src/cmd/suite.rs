@@ -127,8 +127,8 @@ fn show(a: ShowArgs) -> anyhow::Result<()> {
             format!("instance {k} out of range (suite has {})", instances.len())
         })?;
         outln!(
-            "instance {k}: seed {:?}, density {:.3}",
-            inst.seed,
+            "instance {k}: seed {}, density {:.3}",
+            inst.seed.map_or("none".to_string(), |s| s.to_string()),
             inst.grid.density()
         )?;
         for (i, p) in inst.ref_paths.iter().enumerate() {

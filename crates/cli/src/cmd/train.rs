@@ -1,16 +1,22 @@
 //! `pglqmix train`: parse the flags, resolve them into a `pgl_learn::TrainConfig` (defaults ←
 //! `--config` TOML ← flags), create or resume the run directory, and drive
-//! `pgl_learn::trainer::Trainer` with a progress bar. Ctrl-C raises a flag the loop checks
-//! between steps, so the run stops with a `last` checkpoint and a summary.
+//! `pgl_learn::trainer::Trainer` with a progress bar (a terminal) or progress lines (no
+//! terminal, e.g. a batch job's log). Ctrl-C, SIGTERM and SIGHUP raise a flag the loop checks
+//! between steps, so the run stops with a `last` checkpoint and a summary, and the process
+//! exits with [`INTERRUPTED`] so that a scheduler can tell it from a finished run.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use pgl_learn::rundir::RunDir;
+use pgl_learn::trainer::Progress;
 use pgl_learn::trainer::{Event, Trainer};
 use pgl_learn::{Algo, TrainConfig};
 
@@ -37,9 +43,67 @@ pub struct TrainArgs {
     /// Continue the run in this directory from its last checkpoint (other flags are ignored).
     #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "config", "out"])]
     pub resume: Option<PathBuf>,
-    /// Log lines instead of a progress bar.
+    /// Log lines on stdout (one per evaluation) instead of a progress bar or progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Without a terminal (and without --quiet): seconds between progress lines on stderr.
+    #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
+    pub progress_every: f64,
+}
+
+/// The exit status of a run stopped by Ctrl-C, SIGTERM or SIGHUP (128 + SIGINT, as shells
+/// report a Ctrl-C), after its `last` checkpoint and summary were written.
+pub const INTERRUPTED: u8 = 130;
+
+/// How often the progress bar's status message is refreshed.
+const STATUS_REFRESH: Duration = Duration::from_millis(500);
+
+/// `n` with a comma every three digits: 3452 → "3,452".
+fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// The status message: ε, loss and the latest success rate.
+fn status(p: &Progress) -> String {
+    format!(
+        "ε {:.3} loss {:.4} success {}",
+        p.epsilon,
+        p.loss,
+        p.last_success
+            .map_or("-".to_string(), |s| format!("{:.1}%", 100.0 * s))
+    )
+}
+
+/// One progress line for logs without a terminal; `done` steps of `p.env_steps` were taken in
+/// `elapsed` (a resumed run started at the difference).
+fn progress_line(p: &Progress, done: u64, elapsed: Duration) -> String {
+    let secs = elapsed.as_secs_f64().max(1e-9);
+    let rate = done as f64 / secs;
+    let eta = if rate > 0.0 {
+        format!(
+            "{:.0}s",
+            p.total_steps.saturating_sub(p.env_steps) as f64 / rate
+        )
+    } else {
+        "-".to_string()
+    };
+    format!(
+        "progress: step {}/{} ({:.1}%) | {}/s | {:.0}s elapsed, eta {eta} | {}",
+        thousands(p.env_steps),
+        thousands(p.total_steps),
+        100.0 * p.env_steps as f64 / p.total_steps.max(1) as f64,
+        thousands(rate.round() as u64),
+        elapsed.as_secs_f64(),
+        status(p)
+    )
 }
 
 /// Defaults ← TOML ← flags.
@@ -60,6 +124,7 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     if let Some(s) = args.steps {
         cfg.total_steps = s;
     }
+    let cfg = cfg.resolved();
     cfg.validate()?;
     Ok(cfg)
 }
@@ -77,7 +142,7 @@ fn describe(cfg: &TrainConfig) -> String {
         cfg.total_steps,
         cfg.gamma,
         cfg.lr,
-        cfg.lr_final,
+        cfg.lr_end(),
         cfg.batch_episodes,
         cfg.buffer_episodes,
         cfg.epsilon_start,
@@ -93,9 +158,24 @@ fn describe(cfg: &TrainConfig) -> String {
     )
 }
 
-pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
+    if !(args.progress_every >= 0.0 && args.progress_every.is_finite()) {
+        anyhow::bail!(
+            "--progress-every: {} is not a number of seconds >= 0",
+            args.progress_every
+        );
+    }
     let mut trainer = match &args.resume {
-        Some(dir) => Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?,
+        Some(dir) => {
+            let t = Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
+            if t.restarted() {
+                eprintln!(
+                    "{} has no checkpoint yet: restarting the run from step 0 with its config.toml",
+                    dir.display()
+                );
+            }
+            t
+        }
         None => {
             let cfg = resolve(&args)?;
             let out = args
@@ -109,42 +189,62 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
+        // With ctrlc's `termination` feature this also catches SIGTERM (Slurm, `timeout`) and
+        // SIGHUP.
         ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("installing the Ctrl-C handler")?;
+            .context("installing the Ctrl-C / SIGTERM handler")?;
     }
     let cfg = trainer.config().clone();
     eprintln!("{}", describe(&cfg));
+    let n_envs = cfg.n_envs as u64;
+    if cfg.total_steps % n_envs != 0 {
+        eprintln!(
+            "note: total_steps {} is not a multiple of n_envs {n_envs}: the run takes {} steps (every rollout step moves all environments)",
+            cfg.total_steps,
+            cfg.total_steps.div_ceil(n_envs) * n_envs
+        );
+    }
     eprintln!("run directory: {}", trainer.run_dir().display());
 
-    let bar = if args.quiet {
+    let tty = std::io::stderr().is_terminal();
+    let bar = if args.quiet || !tty {
         ProgressBar::hidden()
     } else {
         let b = ProgressBar::new(cfg.total_steps);
         b.set_style(
             ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}, eta {eta}) {msg}",
+                "{elapsed_precise} [{bar:30}] {pos}/{len} steps ({rate}, eta {eta}) {msg}",
             )
             .expect("valid template")
+            .with_key("rate", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{}/s", thousands(s.per_sec().round() as u64));
+            })
             .progress_chars("=> "),
         );
         b
     };
     let quiet = args.quiet;
-    let mut last_success = None;
+    let lines = !quiet && !tty;
+    let every = Duration::from_secs_f64(args.progress_every);
+    let started = Instant::now();
+    let mut last_status: Option<Instant> = None;
+    let mut last_line = Instant::now();
+    let mut first_step: Option<u64> = None;
     let summary = trainer.run(&stop, &mut |ev| match ev {
         Event::Step(p) => {
             bar.set_position(p.env_steps);
-            if p.env_steps % 1000 < cfg.n_envs as u64 {
-                bar.set_message(format!(
-                    "ε {:.3} loss {:.4} success {}",
-                    p.epsilon,
-                    p.loss,
-                    last_success.map_or("-".to_string(), |s: f64| format!("{:.1}%", 100.0 * s))
-                ));
+            if last_status.is_none_or(|t| t.elapsed() >= STATUS_REFRESH) {
+                bar.set_message(status(p));
+                last_status = Some(Instant::now());
+            }
+            let base = *first_step.get_or_insert(p.env_steps.saturating_sub(n_envs));
+            if lines && last_line.elapsed() >= every {
+                let done = p.env_steps - base;
+                eprintln!("{}", progress_line(p, done, started.elapsed()));
+                last_line = Instant::now();
             }
         }
         Event::Eval(row) => {
-            last_success = Some(row.eval_success_rate);
             // Log lines are best effort: a closed stdout must not stop a run whose results are
             // its run directory.
             if quiet {
@@ -201,6 +301,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             "continue with: pglqmix train --resume {}",
             trainer.run_dir().display()
         )?;
+        return Ok(ExitCode::from(INTERRUPTED));
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
