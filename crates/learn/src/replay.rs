@@ -256,14 +256,25 @@ impl ReplayBuffer {
             r.read_exact(&mut b)?;
             Ok(u64::from_le_bytes(b))
         }
-        fn f32s<R: Read>(r: &mut R, n: usize) -> std::io::Result<Vec<f32>> {
-            let mut bytes = vec![0u8; n * 4];
-            r.read_exact(&mut bytes)?;
-            Ok(bytes
+        // Sizes come from the file: buffers grow with the bytes actually read (never with what
+        // a corrupt header claims), and size arithmetic is checked.
+        fn bytes<R: Read>(r: &mut R, n: Option<usize>) -> std::io::Result<Vec<u8>> {
+            let short = || std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "file too short");
+            let n = n.ok_or_else(short)?;
+            let mut v = Vec::new();
+            r.by_ref().take(n as u64).read_to_end(&mut v)?;
+            if v.len() != n {
+                return Err(short());
+            }
+            Ok(v)
+        }
+        fn f32s<R: Read>(r: &mut R, n: Option<usize>) -> std::io::Result<Vec<f32>> {
+            Ok(bytes(r, n.and_then(|n| n.checked_mul(4)))?
                 .chunks_exact(4)
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect())
         }
+        let prod = |xs: &[usize]| xs.iter().try_fold(1usize, |a, &x| a.checked_mul(x));
         let io = |e: std::io::Error| LearnError::Checkpoint(format!("replay buffer: {e}"));
         let mut head = [0u64; 7];
         for h in head.iter_mut() {
@@ -280,7 +291,7 @@ impl ReplayBuffer {
                 "replay buffer header is corrupt".into(),
             ));
         }
-        let mut episodes = Vec::with_capacity(count as usize);
+        let mut episodes = Vec::with_capacity(count.min(1024) as usize);
         for _ in 0..count {
             let t = u64_of(r).map_err(io)? as usize;
             if t == 0 || t > 1 << 20 {
@@ -291,13 +302,11 @@ impl ReplayBuffer {
             let mut term = [0u8; 1];
             r.read_exact(&mut term).map_err(io)?;
             let (n, od, sd) = (shape.n_agents, shape.obs_dim, shape.state_dim);
-            let obs = f32s(r, (t + 1) * n * od).map_err(io)?;
-            let state = f32s(r, (t + 1) * sd).map_err(io)?;
-            let reward = f32s(r, t).map_err(io)?;
-            let mut avail = vec![0u8; (t + 1) * n * N_ACTIONS];
-            r.read_exact(&mut avail).map_err(io)?;
-            let mut actions = vec![0u8; t * n];
-            r.read_exact(&mut actions).map_err(io)?;
+            let obs = f32s(r, prod(&[t + 1, n, od])).map_err(io)?;
+            let state = f32s(r, prod(&[t + 1, sd])).map_err(io)?;
+            let reward = f32s(r, Some(t)).map_err(io)?;
+            let avail = bytes(r, prod(&[t + 1, n, N_ACTIONS])).map_err(io)?;
+            let actions = bytes(r, prod(&[t, n])).map_err(io)?;
             episodes.push(Episode {
                 len: t,
                 obs,
