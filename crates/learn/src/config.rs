@@ -336,7 +336,7 @@ impl TrainConfig {
                 format!("{end} is outside (0, lr = {}]", self.lr),
             );
         }
-        if !(self.grad_clip > 0.0) {
+        if self.grad_clip.is_nan() || self.grad_clip <= 0.0 {
             return bad("grad_clip", format!("{} must be positive", self.grad_clip));
         }
         if !(self.tau > 0.0 && self.tau <= 1.0) {
@@ -580,9 +580,11 @@ mod tests {
 
     #[test]
     fn config_toml_has_no_f32_noise_and_round_trips() {
-        let mut c = TrainConfig::default();
-        c.grid = 30;
-        c.tau = 0.007;
+        let c = TrainConfig {
+            grid: 30,
+            tau: 0.007,
+            ..TrainConfig::default()
+        };
         let text = c.to_toml();
         assert!(text.contains("\ngamma = 0.99\n"), "{text}");
         assert!(text.contains("\ntau = 0.007\n"), "{text}");

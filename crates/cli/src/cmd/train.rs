@@ -63,7 +63,7 @@ fn thousands(n: u64) -> String {
     let digits = n.to_string();
     let mut out = String::new();
     for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i) % 3 == 0 {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
             out.push(',');
         }
         out.push(c);
@@ -197,7 +197,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     let cfg = trainer.config().clone();
     eprintln!("{}", describe(&cfg));
     let n_envs = cfg.n_envs as u64;
-    if cfg.total_steps % n_envs != 0 {
+    if !cfg.total_steps.is_multiple_of(n_envs) {
         eprintln!(
             "note: total_steps {} is not a multiple of n_envs {n_envs}: the run takes {} steps (every rollout step moves all environments)",
             cfg.total_steps,
