@@ -189,21 +189,22 @@ pub fn save_full(
     action_log: &[u8],
 ) -> Result<(), LearnError> {
     let tmp = fresh_tmp(dir)?;
-    let r = write_full(&tmp, cfg, learner, state, replay, acting, action_log);
-    discard_on_error(&tmp, r)?;
+    let write = || -> Result<(), LearnError> {
+        write_common(&tmp, cfg, learner, state)?;
+        write_rest(&tmp, learner, replay, acting, action_log)
+    };
+    discard_on_error(&tmp, write())?;
     swap_in(&tmp, dir)
 }
 
-fn write_full(
+/// The files only a full checkpoint has.
+fn write_rest(
     tmp: &Path,
-    cfg: &TrainConfig,
     learner: &QLearner,
-    state: &TrainState,
     replay: &ReplayBuffer,
     acting: &AgentState,
     action_log: &[u8],
 ) -> Result<(), LearnError> {
-    write_common(tmp, cfg, learner, state)?;
     let p = tmp.join("target.safetensors");
     save_checkpoint(&p, &learner.target, None).map_err(nn(&p))?;
     let p = tmp.join("acting.safetensors");

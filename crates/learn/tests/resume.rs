@@ -84,7 +84,8 @@ fn check_algo(algo: Algo) {
     // save → load → same outputs.
     let ck = cut.join("checkpoints").join("last");
     let cfg2 = checkpoint::load_config(&ck).unwrap();
-    assert_eq!(cfg2, cfg);
+    // config.toml holds the env the run used (the algo set above switched the prior).
+    assert_eq!(cfg2, cfg.clone().resolved());
     let dims = t.learner().dims;
     let mut fresh = QLearner::new(algo.spec(), dims, &cfg, 999).unwrap();
     checkpoint::load_weights(&ck, &mut fresh).unwrap();
