@@ -6,7 +6,8 @@
 //! nothing of UAVs.
 //!
 //! Pieces: [`ParamStore`] (named parameters + gradients, target updates, clipping),
-//! [`Linear`], [`Activation`], [`Lstm`] and [`Gru`] unrolled over time, [`heads`] (gather, masked
+//! [`Linear`], [`LayerNorm`], [`init::orthogonal`], [`Activation`], [`Lstm`] and [`Gru`]
+//! unrolled over time, [`heads`] (gather, masked
 //! max, TD losses), [`policy`] (masked categorical policy, PPO losses), [`Adam`] and [`LrSchedule`],
 //! [`io`] (safetensors), [`gradcheck`], and [`reference`] (the recurrent QMIX update of
 //! `torch_reference.py`, used by the parity test, the benchmarks and `pglqmix debug dump-update`).
@@ -20,8 +21,10 @@ mod gemm_avx512;
 pub mod gradcheck;
 pub mod gru;
 pub mod heads;
+pub mod init;
 pub mod io;
 pub mod kernels;
+pub mod layernorm;
 pub mod linear;
 pub mod lstm;
 pub mod optim;
@@ -34,6 +37,7 @@ pub use activation::Activation;
 pub use error::{NnError, Result};
 pub use gru::{Gru, GruCache};
 pub use heads::TdLoss;
+pub use layernorm::LayerNorm;
 pub use linear::Linear;
 pub use lstm::{Lstm, LstmCache};
 pub use optim::{Adam, AdamConfig, LrSchedule};

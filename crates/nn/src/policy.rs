@@ -221,6 +221,62 @@ pub fn clipped_value_loss(
     Ok((loss * inv) as f32)
 }
 
+/// Huber loss `h(e) = ½e²` for |e| ≤ δ, `δ(|e| − ½δ)` beyond, and its derivative.
+fn huber(e: f32, delta: f32) -> (f32, f32) {
+    if e.abs() <= delta {
+        (0.5 * e * e, e)
+    } else {
+        (delta * (e.abs() - 0.5 * delta), delta * e.signum())
+    }
+}
+
+/// rMAPPO's clipped value loss with a Huber error (`use_huber_loss`, `huber_delta`):
+/// `L = Σ m · max(h(v − R), h(v_old + clip(v − v_old, −ε, ε) − R)) / Σ m`, h the Huber loss
+/// with threshold `delta`. Overwrites `dvalue` with dL/dv and returns the loss. With a large
+/// `delta` it is [`clipped_value_loss`].
+pub fn clipped_huber_value_loss(
+    value: &[f32],
+    value_old: &[f32],
+    returns: &[f32],
+    mask: &[f32],
+    clip_eps: f32,
+    delta: f32,
+    dvalue: &mut [f32],
+) -> Result<f32> {
+    let n = value.len();
+    for (what, len) in [
+        ("clipped_huber_value_loss value_old", value_old.len()),
+        ("clipped_huber_value_loss returns", returns.len()),
+        ("clipped_huber_value_loss mask", mask.len()),
+        ("clipped_huber_value_loss dvalue", dvalue.len()),
+    ] {
+        check_len(what, n, len)?;
+    }
+    if clip_eps.is_nan() || clip_eps < 0.0 || delta.is_nan() || delta <= 0.0 {
+        return Err(NnError::InvalidArgument(format!(
+            "clip_eps {clip_eps} must be >= 0 and huber delta {delta} > 0"
+        )));
+    }
+    let msum: f64 = mask.iter().map(|&m| m as f64).sum();
+    let inv = if msum > 0.0 { 1.0 / msum } else { 0.0 };
+    let mut loss = 0.0f64;
+    for i in 0..n {
+        let d = value[i] - value_old[i];
+        let vc = value_old[i] + d.clamp(-clip_eps, clip_eps);
+        let (l1, g1) = huber(value[i] - returns[i], delta);
+        let (l2, g2) = huber(vc - returns[i], delta);
+        loss += (mask[i] * l1.max(l2)) as f64;
+        dvalue[i] = if l1 >= l2 {
+            mask[i] * g1 * inv as f32
+        } else if d.abs() < clip_eps {
+            mask[i] * g2 * inv as f32
+        } else {
+            0.0
+        };
+    }
+    Ok((loss * inv) as f32)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -385,4 +385,48 @@ fn policy_losses() {
         clipped_value_loss(v, &v_old, &ret, &mask, 0.2, &mut d).unwrap() as f64
     });
     assert_passed("clipped value loss", &r);
+
+    // The Huber variant, with δ small enough that some errors are beyond it.
+    let ret: Vec<f32> = ret.iter().map(|r| 3.0 * r).collect();
+    let mut dv = vec![0.0; n];
+    pgl_nn::policy::clipped_huber_value_loss(&v, &v_old, &ret, &mask, 0.2, 1.0, &mut dv).unwrap();
+    assert!(dv.iter().all(|d| d.abs() <= 1.0 / 11.0 + 1e-6), "{dv:?}");
+    let r = check_input("value", &mut v, &dv, cfg, |v| {
+        let mut d = vec![0.0; n];
+        pgl_nn::policy::clipped_huber_value_loss(v, &v_old, &ret, &mask, 0.2, 1.0, &mut d).unwrap()
+            as f64
+    });
+    assert_passed("clipped Huber value loss", &r);
+}
+
+#[test]
+fn layer_norm_parameters_and_inputs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let mut ps = ParamStore::new();
+    let (n, f) = (5, 6);
+    let ln = pgl_nn::LayerNorm::new(&mut ps, "ln", f, &mut rng).unwrap();
+    // Non-trivial γ, β so that their gradients and the input path all matter.
+    let g = randn(&mut rng, f, 1.0);
+    ps.value_mut(ln.weight).copy_from_slice(&g);
+    let b = randn(&mut rng, f, 1.0);
+    ps.value_mut(ln.bias).copy_from_slice(&b);
+    let mut x = randn(&mut rng, n * f, 2.0);
+    let w = randn(&mut rng, n * f, 1.0);
+    let mut dx = vec![0.0; n * f];
+    let report = check_params(&mut ps, GradCheckConfig::default(), |ps, bw| {
+        let mut y = vec![0.0; n * f];
+        ln.forward(ps, n, &x, &mut y).unwrap();
+        if bw {
+            ln.backward(ps, n, &x, &w, Some(&mut dx)).unwrap();
+        }
+        dot(&y, &w)
+    });
+    assert_passed("LayerNorm parameters", &report);
+    let ps2 = ps.clone();
+    let r = check_input("x", &mut x, &dx, GradCheckConfig::default(), |x| {
+        let mut y = vec![0.0; n * f];
+        ln.forward(&ps2, n, x, &mut y).unwrap();
+        dot(&y, &w)
+    });
+    assert_passed("LayerNorm input", &r);
 }
