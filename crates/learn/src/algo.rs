@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-/// The value-decomposition methods this crate trains (the paper's Tables 2–4 rows, MAPPO aside).
+/// The methods this crate trains (the paper's Tables 2–4 rows): the value-decomposition
+/// family, trained by the Q-learner, and MAPPO, trained by its own on-policy learner
+/// ([`crate::mappo`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algo {
@@ -24,6 +26,8 @@ pub enum Algo {
     Qmix,
     /// VDN: Q_tot = Σ_i Q^i with the QMIX (GRU) agent.
     Vdn,
+    /// Recurrent MAPPO (rMAPPO): shared GRU actor, centralised GRU critic, PPO.
+    Mappo,
 }
 
 /// The agent network body between the input FC layer and the Q head.
@@ -48,6 +52,8 @@ pub enum MixerKind {
     LstmMix,
     /// The mixing LSTM replaced by one FC + ReLU layer of the same width (No-sLSTM).
     FcMix,
+    /// No mixer: MAPPO, whose centralised critic is not a mixer (the Q-learner rejects it).
+    None,
 }
 
 /// What one [`Algo`] is made of.
@@ -60,7 +66,7 @@ pub struct AlgoSpec {
 }
 
 impl Algo {
-    /// All variants, in the order of the paper's tables.
+    /// The value-decomposition variants (the Q-learner's), in the order of the paper's tables.
     pub const ALL: [Algo; 6] = [
         Algo::PglQmix,
         Algo::NoPrior,
@@ -70,7 +76,20 @@ impl Algo {
         Algo::Vdn,
     ];
 
-    /// The one place where a variant is wired to its parts.
+    /// Every algorithm: [`Algo::ALL`] and MAPPO.
+    pub const EVERY: [Algo; 7] = [
+        Algo::PglQmix,
+        Algo::NoPrior,
+        Algo::NoIlstm,
+        Algo::NoSlstm,
+        Algo::Qmix,
+        Algo::Vdn,
+        Algo::Mappo,
+    ];
+
+    /// The one place where a variant is wired to its parts. MAPPO's entry names its actor
+    /// (FC → GRU, the cell set by `mappo.cell`) and no mixer; its prior default is off and
+    /// `mappo.prior` decides it (`TrainConfig::env_config`).
     pub fn spec(self) -> AlgoSpec {
         use AgentKind as A;
         use MixerKind as M;
@@ -81,6 +100,7 @@ impl Algo {
             Algo::NoSlstm => (true, A::Lstm, M::FcMix),
             Algo::Qmix => (false, A::Gru, M::Qmix),
             Algo::Vdn => (false, A::Gru, M::Vdn),
+            Algo::Mappo => (false, A::Gru, M::None),
         };
         AlgoSpec {
             prior,
@@ -98,6 +118,7 @@ impl Algo {
             Algo::NoSlstm => "no-slstm",
             Algo::Qmix => "qmix",
             Algo::Vdn => "vdn",
+            Algo::Mappo => "mappo",
         }
     }
 
@@ -110,6 +131,7 @@ impl Algo {
             Algo::NoSlstm => "No-sLSTM",
             Algo::Qmix => "QMIX",
             Algo::Vdn => "VDN",
+            Algo::Mappo => "MAPPO",
         }
     }
 }
@@ -120,10 +142,10 @@ impl fmt::Display for Algo {
     }
 }
 
-/// Error for an algorithm name that is not one of [`Algo::ALL`].
+/// Error for an algorithm name that is not one of [`Algo::EVERY`].
 #[derive(Debug, thiserror::Error)]
 #[error(
-    "unknown algorithm `{0}` (expected one of: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn)"
+    "unknown algorithm `{0}` (expected one of: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn, mappo)"
 )]
 pub struct UnknownAlgo(pub String);
 
@@ -131,7 +153,7 @@ impl FromStr for Algo {
     type Err = UnknownAlgo;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let key = s.trim().to_ascii_lowercase().replace('_', "-");
-        Algo::ALL
+        Algo::EVERY
             .into_iter()
             .find(|a| a.name() == key || a.paper_name().to_ascii_lowercase() == key)
             .ok_or_else(|| UnknownAlgo(s.to_string()))
@@ -144,13 +166,14 @@ mod tests {
 
     #[test]
     fn names_round_trip_through_fromstr_and_serde() {
-        for a in Algo::ALL {
+        for a in Algo::EVERY {
             assert_eq!(a.name().parse::<Algo>().unwrap(), a);
             assert_eq!(a.paper_name().parse::<Algo>().unwrap(), a);
             let json = serde_json::to_string(&a).unwrap();
             assert_eq!(json, format!("\"{}\"", a.name()));
         }
-        assert!("mappo".parse::<Algo>().is_err());
+        assert_eq!("MAPPO".parse::<Algo>().unwrap(), Algo::Mappo);
+        assert!("ippo".parse::<Algo>().is_err());
     }
 
     #[test]

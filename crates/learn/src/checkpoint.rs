@@ -115,12 +115,12 @@ pub struct Restored {
     pub action_log: Vec<u8>,
 }
 
-fn nn(path: &Path) -> impl Fn(pgl_nn::NnError) -> LearnError + '_ {
+pub(crate) fn nn(path: &Path) -> impl Fn(pgl_nn::NnError) -> LearnError + '_ {
     move |e| LearnError::Checkpoint(format!("{}: {e}", path.display()))
 }
 
 /// Replaces `dir` by the freshly written `dir.tmp` (rename dance; see the module doc).
-fn swap_in(tmp: &Path, dir: &Path) -> Result<(), LearnError> {
+pub(crate) fn swap_in(tmp: &Path, dir: &Path) -> Result<(), LearnError> {
     let old = dir.with_extension("old");
     if old.exists() {
         std::fs::remove_dir_all(&old).map_err(|e| LearnError::io(&old, e))?;
@@ -135,7 +135,7 @@ fn swap_in(tmp: &Path, dir: &Path) -> Result<(), LearnError> {
     Ok(())
 }
 
-fn fresh_tmp(dir: &Path) -> Result<PathBuf, LearnError> {
+pub(crate) fn fresh_tmp(dir: &Path) -> Result<PathBuf, LearnError> {
     let tmp = dir.with_extension("tmp");
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
@@ -205,7 +205,7 @@ pub fn save_full(
 
 /// The directory to read a checkpoint `dir` from: itself, or the `.old` copy left by a crash in
 /// the middle of [`swap_in`].
-fn readable(dir: &Path) -> Result<PathBuf, LearnError> {
+pub(crate) fn readable(dir: &Path) -> Result<PathBuf, LearnError> {
     if dir.join("state.json").exists() {
         return Ok(dir.to_path_buf());
     }

@@ -4,6 +4,7 @@
 //! run depends on. The resolved config is written into every run directory (`config.toml`).
 
 use crate::algo::Algo;
+use crate::mappo::MappoConfig;
 use pgl_env::{Dims, EnvConfig};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -112,6 +113,9 @@ pub struct TrainConfig {
     /// run, not by this table, see [`TrainConfig::env_config`]: the map size (`grid`), whether the
     /// prior is on (`algo`), and the shaping discount (`gamma`).
     pub env: EnvConfig,
+    /// MAPPO's hyperparameters (used only by `algo = "mappo"`; defaults and sources in
+    /// `crate::mappo::config`).
+    pub mappo: MappoConfig,
 }
 
 impl Default for TrainConfig {
@@ -145,6 +149,7 @@ impl Default for TrainConfig {
             hypernet_hidden: 64,
             checkpoint_interval: 10_000,
             env: EnvConfig::default(),
+            mappo: MappoConfig::default(),
         }
     }
 }
@@ -152,11 +157,29 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// Parses a TOML document that overrides fields of the defaults; unknown keys are errors.
     /// `origin` names the source in error messages.
+    ///
+    /// MAPPO's prior switch is `mappo.prior`; a document that sets `env.prior.enabled` but not
+    /// `mappo.prior` sets it too, so `env.prior.enabled = true` gives MAPPO the prior (the
+    /// Q-learners' prior stays decided by their `algo`).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let cfg: TrainConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
+        let mut cfg: TrainConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_string(),
             source,
         })?;
+        if let Ok(doc) = text.parse::<toml::Table>() {
+            let get = |path: &[&str]| {
+                let mut v = doc.get(path[0])?;
+                for k in &path[1..] {
+                    v = v.get(k)?;
+                }
+                Some(v.clone())
+            };
+            if get(&["mappo", "prior"]).is_none() {
+                if let Some(on) = get(&["env", "prior", "enabled"]).and_then(|v| v.as_bool()) {
+                    cfg.mappo.prior = on;
+                }
+            }
+        }
         cfg.validate()?;
         Ok(cfg)
     }
@@ -252,6 +275,9 @@ impl TrainConfig {
         if self.checkpoint_interval == 0 {
             return bad("checkpoint_interval", "must be positive");
         }
+        if let Err((field, reason)) = self.mappo.check() {
+            return bad(field, reason);
+        }
         self.env_config()
             .validate()
             .map_err(|e| ConfigError::Invalid {
@@ -261,13 +287,17 @@ impl TrainConfig {
     }
 
     /// The environment configuration of this run: `env` with the map set to the `grid`³ cube,
-    /// the prior switched on or off by the algorithm (No-Prior, QMIX and VDN see no prior), and
+    /// the prior switched on or off by the algorithm (No-Prior, QMIX and VDN see no prior; MAPPO
+    /// sees it when `mappo.prior` is on, by default not), and
     /// the potential-based shaping using the learner's discount (so that shaping leaves the
     /// optimal policy unchanged).
     pub fn env_config(&self) -> EnvConfig {
         let mut env = self.env.clone();
         env.world.map.dims = Dims::cube(self.grid);
-        env.prior.enabled = self.algo.spec().prior;
+        env.prior.enabled = match self.algo {
+            Algo::Mappo => self.mappo.prior,
+            a => a.spec().prior,
+        };
         env.reward.gamma = self.shaping_gamma;
         env
     }
@@ -382,8 +412,32 @@ mod tests {
             matches!(e, ConfigError::Invalid { field: "gamma", .. }),
             "{e}"
         );
-        let e = TrainConfig::from_toml_str("algo = \"mappo\"\n", "x.toml").unwrap_err();
+        let e = TrainConfig::from_toml_str("algo = \"ippo\"\n", "x.toml").unwrap_err();
         assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
+    }
+
+    /// MAPPO sees no prior by default; `env.prior.enabled = true` (or `mappo.prior`) turns it
+    /// on, and the choice survives the config.toml round trip of a run directory.
+    #[test]
+    fn mappo_prior_is_off_by_default_and_switchable() {
+        let c = TrainConfig::from_toml_str("algo = \"mappo\"\n", "t").unwrap();
+        assert!(!c.env_config().prior.enabled);
+        let back = TrainConfig::from_toml_str(&c.to_toml(), "round trip").unwrap();
+        assert!(!back.env_config().prior.enabled);
+        let on = "algo = \"mappo\"\n[env.prior]\nenabled = true\n";
+        let c = TrainConfig::from_toml_str(on, "t").unwrap();
+        assert!(c.mappo.prior && c.env_config().prior.enabled);
+        let back = TrainConfig::from_toml_str(&c.to_toml(), "round trip").unwrap();
+        assert!(back.env_config().prior.enabled);
+        let c =
+            TrainConfig::from_toml_str("algo = \"mappo\"\n[mappo]\nprior = true\n", "t").unwrap();
+        assert!(c.env_config().prior.enabled);
+        // The Q-learners' prior is still their algorithm's.
+        let c =
+            TrainConfig::from_toml_str("algo = \"qmix\"\n[mappo]\nprior = true\n", "t").unwrap();
+        assert!(!c.env_config().prior.enabled);
+        let e = TrainConfig::from_toml_str("[mappo]\nrollout_steps = 15\n", "t").unwrap_err();
+        assert!(e.to_string().contains("mappo.rollout_steps"), "{e}");
     }
 
     #[test]

@@ -15,12 +15,44 @@ use pgl_env::{
 };
 
 use crate::agent::AgentState;
+use crate::algo::Algo;
 use crate::checkpoint;
 use crate::error::LearnError;
+use crate::mappo::MappoLearner;
 use crate::q_learner::NetDims;
 use crate::q_learner::QLearner;
 use crate::replay::N_ACTIONS;
 use crate::rollout::greedy;
+
+/// What evaluation needs of a learner: a recurrent acting step that scores the 7 moves of
+/// every agent row; the greedy action is the available one of highest score (the Q-learners'
+/// Q values, MAPPO's logits, whose argmax is the masked policy's).
+pub trait GreedyActor {
+    /// A fresh (zero) recurrent state for `rows` agent rows.
+    fn initial_state(&self, rows: usize) -> AgentState;
+    /// `obs [rows, obs_dim]` → scores `[rows, 7]`, advancing `state`.
+    fn act_scores(
+        &self,
+        obs: &[f32],
+        state: &mut AgentState,
+        scratch: &mut Vec<f32>,
+    ) -> Result<Vec<f32>, LearnError>;
+}
+
+impl GreedyActor for QLearner {
+    fn initial_state(&self, rows: usize) -> AgentState {
+        QLearner::initial_state(self, rows)
+    }
+
+    fn act_scores(
+        &self,
+        obs: &[f32],
+        state: &mut AgentState,
+        scratch: &mut Vec<f32>,
+    ) -> Result<Vec<f32>, LearnError> {
+        self.act_q(obs, state, scratch)
+    }
+}
 
 /// Aggregates of one evaluation over the whole suite.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,8 +118,8 @@ impl Evaluator {
         )
     }
 
-    /// Runs every episode of the suite greedily with the learner's online network.
-    pub fn run(&mut self, learner: &QLearner) -> Result<EvalResult, LearnError> {
+    /// Runs every episode of the suite greedily with the learner's (online) network.
+    pub fn run<A: GreedyActor + ?Sized>(&mut self, learner: &A) -> Result<EvalResult, LearnError> {
         let t0 = Instant::now();
         self.env
             .reset()
@@ -107,7 +139,7 @@ impl Evaluator {
                     &self.env.avail()[k * n * N_ACTIONS..(k + 1) * n * N_ACTIONS],
                 );
             }
-            let q = learner.act_q(&obs, &mut acting, &mut self.scratch)?; // [A·N, 7]
+            let q = learner.act_scores(&obs, &mut acting, &mut self.scratch)?; // [A·N, 7]
             for (row_env, &k) in active.iter().enumerate() {
                 for i in 0..n {
                     let r = row_env * n + i;
@@ -195,9 +227,15 @@ pub fn evaluate_checkpoint(
         obs_dim,
         state_dim,
     };
-    let mut learner = QLearner::new(cfg.algo.spec(), dims, &cfg, cfg.seed)?;
-    checkpoint::load_weights(&ck, &mut learner)?;
-    let result = ev.run(&learner)?;
+    let result = if cfg.algo == Algo::Mappo {
+        let mut learner = MappoLearner::new(&cfg, dims, cfg.seed)?;
+        crate::mappo::checkpoint::load_weights(&ck, &mut learner)?;
+        ev.run(&learner)?
+    } else {
+        let mut learner = QLearner::new(cfg.algo.spec(), dims, &cfg, cfg.seed)?;
+        checkpoint::load_weights(&ck, &mut learner)?;
+        ev.run(&learner)?
+    };
     let file = TrajectoryFile::new(suite_ref, cfg.algo.name(), ev.trajectories());
     Ok((result, file))
 }

@@ -13,6 +13,8 @@
 //!   greedy evaluation on a fixed suite.
 //! - [`trainer`], [`rundir`], [`checkpoint`]: the training loop, run directories
 //!   (config, metrics.csv, summary) and exact-resume checkpoints.
+//! - [`mappo`]: recurrent MAPPO, the on-policy baseline, with its own storage and loop;
+//!   [`launch`]: `AnyTrainer`, which picks the loop of a run's `algo`.
 //!
 //! Formats and measured results: docs/LEARN.md.
 
@@ -23,6 +25,8 @@ pub mod config;
 pub mod error;
 pub mod evaluate;
 pub mod ff;
+pub mod launch;
+pub mod mappo;
 pub mod mixers;
 pub mod q_learner;
 pub mod replay;

@@ -1,7 +1,8 @@
 //! `pglqmix train`: parse the flags, resolve them into a `pgl_learn::TrainConfig` (defaults ←
 //! `--config` TOML ← flags), create or resume the run directory, and drive
-//! `pgl_learn::trainer::Trainer` with a progress bar. Ctrl-C raises a flag the loop checks
-//! between steps, so the run stops with a `last` checkpoint and a summary.
+//! `pgl_learn::launch::AnyTrainer` (the Q-learner loop or MAPPO's) with a progress bar. Ctrl-C
+//! raises a flag the loop checks between steps (MAPPO: between rollouts), so the run stops with
+//! a `last` checkpoint and a summary.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,13 +11,14 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pgl_learn::launch::AnyTrainer;
 use pgl_learn::rundir::RunDir;
-use pgl_learn::trainer::{Event, Trainer};
+use pgl_learn::trainer::Event;
 use pgl_learn::{Algo, TrainConfig};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learner: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn.
+    /// Learner: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn, mappo.
     #[arg(long)]
     pub algo: Option<Algo>,
     /// Side of the cubic grid (the paper: 20, 30, 40).
@@ -95,14 +97,16 @@ fn describe(cfg: &TrainConfig) -> String {
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let mut trainer = match &args.resume {
-        Some(dir) => Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?,
+        Some(dir) => {
+            AnyTrainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?
+        }
         None => {
             let cfg = resolve(&args)?;
             let out = args
                 .out
                 .clone()
                 .unwrap_or_else(|| RunDir::default_path(&cfg));
-            Trainer::create(&cfg, &out)
+            AnyTrainer::create(&cfg, &out)
                 .with_context(|| format!("creating run in {}", out.display()))?
         }
     };
@@ -114,6 +118,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     let cfg = trainer.config().clone();
     eprintln!("{}", describe(&cfg));
+    if cfg.algo == Algo::Mappo {
+        eprintln!("{}", cfg.mappo.describe());
+    }
     eprintln!("run directory: {}", trainer.run_dir().display());
 
     let bar = if args.quiet {

@@ -98,6 +98,11 @@ pub fn build(
         MixerKind::Qmix => Box::new(qmix::QmixMixer::new(dims, widths, ps, rng)?),
         MixerKind::LstmMix => Box::new(lstm_mix::LstmMixer::new(dims, widths, ps, rng)?),
         MixerKind::FcMix => Box::new(fc_mix::FcMixer::new(dims, widths, ps, rng)?),
+        MixerKind::None => {
+            return Err(LearnError::Shape(
+                "MAPPO has no mixer: it is trained by pgl_learn::mappo, not the Q-learner".into(),
+            ))
+        }
     })
 }
 
