@@ -16,6 +16,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use serde::{Deserialize, Serialize};
+
 use pgl_nn::io::{
     load_checkpoint, read_safetensors, save_checkpoint, write_safetensors, NamedTensor,
 };
@@ -27,6 +29,35 @@ use crate::checkpoint::{fresh_tmp, load_state, nn, readable, swap_in, TrainState
 use crate::config::TrainConfig;
 use crate::error::LearnError;
 use crate::rundir::write_atomic;
+
+/// `value_norm.json`: the statistics in decimal for people and as f64 bit patterns for an exact
+/// resume (a decimal round trip through JSON may change the last bit).
+#[derive(Serialize, Deserialize)]
+struct NormRecord {
+    norm: ValueNorm,
+    /// `beta, running_mean, running_mean_sq, debiasing_term` as `f64::to_bits`.
+    bits: [u64; 4],
+}
+
+impl NormRecord {
+    fn of(n: &ValueNorm) -> Self {
+        let v = [n.beta, n.running_mean, n.running_mean_sq, n.debiasing_term];
+        Self {
+            norm: n.clone(),
+            bits: v.map(f64::to_bits),
+        }
+    }
+
+    fn restore(&self) -> ValueNorm {
+        let [beta, running_mean, running_mean_sq, debiasing_term] = self.bits.map(f64::from_bits);
+        ValueNorm {
+            beta,
+            running_mean,
+            running_mean_sq,
+            debiasing_term,
+        }
+    }
+}
 
 /// The acting side of a run at a rollout boundary.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,7 +77,8 @@ fn write_weights(
     write_atomic(&tmp.join("config.toml"), cfg.to_toml().as_bytes())?;
     let json = serde_json::to_vec_pretty(state).expect("TrainState serialises");
     write_atomic(&tmp.join("state.json"), &json)?;
-    let json = serde_json::to_vec_pretty(&learner.value_norm).expect("ValueNorm serialises");
+    let json = serde_json::to_vec_pretty(&NormRecord::of(&learner.value_norm))
+        .expect("ValueNorm serialises");
     write_atomic(&tmp.join("value_norm.json"), &json)?;
     let p = tmp.join("model.safetensors");
     save_checkpoint(&p, &learner.actor_ps, Some(&learner.actor_opt)).map_err(nn(&p))?;
@@ -102,8 +134,9 @@ pub fn load_weights(dir: &Path, learner: &mut MappoLearner) -> Result<(), LearnE
     load_checkpoint(&p, &mut learner.critic_ps, Some(&mut learner.critic_opt)).map_err(nn(&p))?;
     let p = d.join("value_norm.json");
     let bytes = std::fs::read(&p).map_err(|e| LearnError::io(&p, e))?;
-    learner.value_norm = serde_json::from_slice::<ValueNorm>(&bytes)
-        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?;
+    learner.value_norm = serde_json::from_slice::<NormRecord>(&bytes)
+        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?
+        .restore();
     learner.updates = load_state(&d)?.updates;
     Ok(())
 }
