@@ -33,11 +33,11 @@ pub fn orthogonal(ps: &mut ParamStore, id: ParamId, gain: f32, rng: &mut ChaCha8
         .map(|_| (0..m).map(|_| gaussian(rng)).collect())
         .collect();
     for i in 0..k {
-        for j in 0..i {
-            let d: f64 = (0..m).map(|t| v[i][t] * v[j][t]).sum();
-            for t in 0..m {
-                v[i][t] -= d * v[j][t];
-            }
+        let (done, rest) = v.split_at_mut(i);
+        let vi = &mut rest[0];
+        for vj in done.iter() {
+            let d: f64 = vi.iter().zip(vj).map(|(a, b)| a * b).sum();
+            vi.iter_mut().zip(vj).for_each(|(a, b)| *a -= d * b);
         }
         let norm = v[i].iter().map(|a| a * a).sum::<f64>().sqrt().max(1e-30);
         v[i].iter_mut().for_each(|a| *a /= norm);

@@ -34,7 +34,7 @@ pub fn gae(
 ) {
     let mut carry = vec![0.0f32; rows];
     for t in (0..t_len).rev() {
-        for r in 0..rows {
+        for (r, c) in carry.iter_mut().enumerate() {
             let i = t * rows + r;
             let (next_v, go_on) = match ends[i] {
                 StepEnd::Continue => (values[i + rows], 1.0),
@@ -42,9 +42,9 @@ pub fn gae(
                 StepEnd::Truncated => (final_values[i], 0.0),
             };
             let delta = rewards[i] + gamma * next_v - values[i];
-            carry[r] = delta + gamma * lambda * go_on * carry[r];
-            advantages[i] = carry[r];
-            returns[i] = carry[r] + values[i];
+            *c = delta + gamma * lambda * go_on * *c;
+            advantages[i] = *c;
+            returns[i] = *c + values[i];
         }
     }
 }
