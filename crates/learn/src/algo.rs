@@ -76,16 +76,10 @@ impl Algo {
         Algo::Vdn,
     ];
 
-    /// Every algorithm: [`Algo::ALL`] and MAPPO.
-    pub const EVERY: [Algo; 7] = [
-        Algo::PglQmix,
-        Algo::NoPrior,
-        Algo::NoIlstm,
-        Algo::NoSlstm,
-        Algo::Qmix,
-        Algo::Vdn,
-        Algo::Mappo,
-    ];
+    /// Every algorithm: [`Algo::ALL`], then MAPPO.
+    pub fn every() -> impl Iterator<Item = Algo> {
+        Algo::ALL.into_iter().chain([Algo::Mappo])
+    }
 
     /// The one place where a variant is wired to its parts. MAPPO's entry names its actor
     /// (FC → GRU, the cell set by `mappo.cell`) and no mixer; its prior default is off and
@@ -142,7 +136,7 @@ impl fmt::Display for Algo {
     }
 }
 
-/// Error for an algorithm name that is not one of [`Algo::EVERY`].
+/// Error for an algorithm name that is not one of [`Algo::every`].
 #[derive(Debug, thiserror::Error)]
 #[error(
     "unknown algorithm `{0}` (expected one of: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn, mappo)"
@@ -153,8 +147,7 @@ impl FromStr for Algo {
     type Err = UnknownAlgo;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let key = s.trim().to_ascii_lowercase().replace('_', "-");
-        Algo::EVERY
-            .into_iter()
+        Algo::every()
             .find(|a| a.name() == key || a.paper_name().to_ascii_lowercase() == key)
             .ok_or_else(|| UnknownAlgo(s.to_string()))
     }
@@ -166,7 +159,7 @@ mod tests {
 
     #[test]
     fn names_round_trip_through_fromstr_and_serde() {
-        for a in Algo::EVERY {
+        for a in Algo::every() {
             assert_eq!(a.name().parse::<Algo>().unwrap(), a);
             assert_eq!(a.paper_name().parse::<Algo>().unwrap(), a);
             let json = serde_json::to_string(&a).unwrap();

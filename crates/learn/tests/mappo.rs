@@ -8,11 +8,11 @@ mod common;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use common::random_success;
+use common::{random_success, resume_key};
 use pgl_learn::evaluate::{evaluate_checkpoint, GreedyActor};
 use pgl_learn::launch::AnyTrainer;
 use pgl_learn::mappo::{checkpoint, CellKind, MappoLearner, MappoTrainer};
-use pgl_learn::rundir::{read_metrics, MetricsRow};
+use pgl_learn::rundir::read_metrics;
 use pgl_learn::trainer::Event;
 use pgl_learn::{Algo, TrainConfig};
 
@@ -77,13 +77,6 @@ rollout_steps = 20
 hidden = 16
 "#;
 
-fn key(r: &MetricsRow) -> String {
-    let mut r = r.clone();
-    r.wall_s = 0.0;
-    r.eval_wall_s = 0.0;
-    r.to_csv()
-}
-
 fn check_resume(cell: CellKind) {
     let mut cfg = TrainConfig::from_toml_str(SMALL, "small").unwrap();
     cfg.mappo.cell = cell;
@@ -91,7 +84,11 @@ fn check_resume(cell: CellKind) {
     let straight = dir.path().join("straight");
     let mut t = MappoTrainer::create(&cfg, &straight).unwrap();
     t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
-    let want: Vec<String> = read_metrics(&straight).unwrap().iter().map(key).collect();
+    let want: Vec<String> = read_metrics(&straight)
+        .unwrap()
+        .iter()
+        .map(resume_key)
+        .collect();
     assert_eq!(want.len(), 6);
 
     // Raise the stop flag at a step that is neither an evaluation nor a checkpoint boundary;
@@ -114,7 +111,7 @@ fn check_resume(cell: CellKind) {
     let mut t = AnyTrainer::resume(&cut).unwrap();
     let s = t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
     assert!(s.finished);
-    let got: Vec<String> = read_metrics(&cut).unwrap().iter().map(key).collect();
+    let got: Vec<String> = read_metrics(&cut).unwrap().iter().map(resume_key).collect();
     assert_eq!(
         got, want,
         "{cell:?}: resumed run differs from the uninterrupted one"

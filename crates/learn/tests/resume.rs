@@ -3,11 +3,14 @@
 //! wall times, as the same run without interruption. Also: a saved checkpoint loads back into a
 //! network with identical outputs.
 
+mod common;
+
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use common::resume_key;
 use pgl_learn::checkpoint;
 use pgl_learn::q_learner::{NetDims, QLearner};
-use pgl_learn::rundir::{read_metrics, MetricsRow};
+use pgl_learn::rundir::read_metrics;
 use pgl_learn::trainer::{Event, Trainer};
 use pgl_learn::{Algo, TrainConfig};
 
@@ -37,14 +40,6 @@ n_uavs = 2
 min_start_target_dist = 3.0
 "#;
 
-/// Everything of a row that must not depend on interruptions.
-fn key(r: &MetricsRow) -> String {
-    let mut r = r.clone();
-    r.wall_s = 0.0;
-    r.eval_wall_s = 0.0;
-    r.to_csv()
-}
-
 fn check_algo(algo: Algo) {
     let mut cfg = TrainConfig::from_toml_str(SMALL, "small").unwrap();
     cfg.algo = algo;
@@ -53,7 +48,11 @@ fn check_algo(algo: Algo) {
     let straight = dir.path().join("straight");
     let mut t = Trainer::create(&cfg, &straight).unwrap();
     t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
-    let want: Vec<String> = read_metrics(&straight).unwrap().iter().map(key).collect();
+    let want: Vec<String> = read_metrics(&straight)
+        .unwrap()
+        .iter()
+        .map(resume_key)
+        .collect();
     assert_eq!(want.len(), 6);
 
     // Stop at a step that is neither an evaluation nor a checkpoint boundary.
@@ -75,7 +74,7 @@ fn check_algo(algo: Algo) {
     let mut t = Trainer::resume(&cut).unwrap();
     let s = t.run(&AtomicBool::new(false), &mut |_| {}).unwrap();
     assert!(s.finished);
-    let got: Vec<String> = read_metrics(&cut).unwrap().iter().map(key).collect();
+    let got: Vec<String> = read_metrics(&cut).unwrap().iter().map(resume_key).collect();
     assert_eq!(
         got, want,
         "{algo}: resumed run differs from the uninterrupted one"

@@ -36,9 +36,9 @@ pub struct MappoConfig {
     /// `algo = "mappo"` without naming this field turns it on (see `TrainConfig::from_toml_str`);
     /// `env.prior.enabled` itself defaults to true, so it cannot be MAPPO's switch alone.
     pub prior: bool,
-    /// Transitions per environment between updates (on-policy `episode_length`, 400 in its SMAC
-    /// scripts; ours: 50, so that 150k steps give 375 updates with 8 environments). Must be a
-    /// multiple of `data_chunk_length`.
+    /// Transitions per environment between updates (on-policy `episode_length`: 200 in
+    /// config.py, 400 in its SMAC scripts; ours: 50, so that 150k steps give 375 updates with 8
+    /// environments). Must be a multiple of `data_chunk_length`.
     pub rollout_steps: usize,
     /// Actor learning rate (rMAPPO `lr` 5e-4; EPyMARL 3e-4).
     pub actor_lr: f32,

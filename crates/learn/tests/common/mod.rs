@@ -1,7 +1,9 @@
 //! Helpers shared by the end-to-end learning tests.
+#![allow(dead_code)] // each test binary uses a part of these helpers
 
 use pgl_env::{BatchEnv, Outcome};
 use pgl_learn::evaluate::Evaluator;
+use pgl_learn::rundir::MetricsRow;
 use pgl_learn::TrainConfig;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -23,4 +25,12 @@ pub fn random_success(cfg: &TrainConfig) -> f64 {
         .filter(|s| s.outcome == Outcome::Success)
         .count() as f64
         / stats.len() as f64
+}
+
+/// Everything of a metrics row that must not depend on interruptions (all but the wall times).
+pub fn resume_key(r: &MetricsRow) -> String {
+    let mut r = r.clone();
+    r.wall_s = 0.0;
+    r.eval_wall_s = 0.0;
+    r.to_csv()
 }
