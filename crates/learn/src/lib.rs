@@ -14,6 +14,8 @@
 //! - [`trainer`], [`rundir`], [`checkpoint`]: the training loop, run directories
 //!   (config, metrics.csv, summary) and exact-resume checkpoints; [`runlock`]: one process per
 //!   run directory; [`memory`]: the memory a config needs, checked before anything is built.
+//! - [`mappo`]: recurrent MAPPO, the on-policy baseline, with its own storage and loop;
+//!   [`launch`]: `AnyTrainer`, which picks the loop of a run's `algo`.
 //!
 //! Formats and measured results: docs/LEARN.md.
 
@@ -24,6 +26,8 @@ pub mod config;
 pub mod error;
 pub mod evaluate;
 pub mod ff;
+pub mod launch;
+pub mod mappo;
 pub mod memory;
 pub mod mixers;
 pub mod q_learner;

@@ -46,6 +46,16 @@ pub fn estimate(cfg: &TrainConfig) -> Estimate {
     // an f32 reward.
     let per_step = n * obs * 4.0 + state * 4.0 + n * N_ACTIONS as f64;
     let episode = (t + 1.0) * per_step + t * (n + 4.0);
+    if cfg.algo == crate::Algo::Mappo {
+        // On-policy storage of `rollout_steps` steps of every environment (actor and critic
+        // inputs, about twice the observation), replayed whole by each epoch; no replay buffer.
+        let rows = cfg.mappo.rollout_steps as f64 * cfg.n_envs as f64;
+        let hidden = cfg.mappo.hidden as f64 * 16.0;
+        return Estimate {
+            replay: 0.0,
+            batch: rows * (2.0 * per_step + state * 4.0 * n + n * hidden * 4.0),
+        };
+    }
     let hidden = cfg.lstm_hidden.max(cfg.gru_hidden) as f64 * 8.0 + cfg.fc_hidden as f64 * 4.0;
     let rows = cfg.batch_episodes as f64 * (t + 1.0);
     Estimate {

@@ -1,9 +1,10 @@
 //! `pglqmix train`: parse the flags, resolve them into a `pgl_learn::TrainConfig` (defaults ←
 //! `--config` TOML ← flags), create or resume the run directory, and drive
-//! `pgl_learn::trainer::Trainer` with a progress bar (a terminal) or progress lines (no
-//! terminal, e.g. a batch job's log). Ctrl-C, SIGTERM and SIGHUP raise a flag the loop checks
-//! between steps, so the run stops with a `last` checkpoint and a summary, and the process
-//! exits with [`INTERRUPTED`] so that a scheduler can tell it from a finished run.
+//! `pgl_learn::launch::AnyTrainer` (the Q-learner loop or MAPPO's) with a progress bar (a
+//! terminal) or progress lines (no terminal, e.g. a batch job's log). Ctrl-C, SIGTERM and
+//! SIGHUP raise a flag the loop checks between steps (MAPPO: between rollouts), so the run
+//! stops with a `last` checkpoint and a summary, and the process exits with [`INTERRUPTED`] so
+//! that a scheduler can tell it from a finished run.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -15,14 +16,14 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
+use pgl_learn::launch::AnyTrainer;
 use pgl_learn::rundir::RunDir;
-use pgl_learn::trainer::Progress;
-use pgl_learn::trainer::{Event, Trainer};
+use pgl_learn::trainer::{Event, Progress};
 use pgl_learn::{Algo, TrainConfig};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learner: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn.
+    /// Learner: pgl-qmix, no-prior, no-ilstm, no-slstm, qmix, vdn, mappo.
     #[arg(long)]
     pub algo: Option<Algo>,
     /// Side of the cubic grid (the paper: 20, 30, 40).
@@ -167,7 +168,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     }
     let mut trainer = match &args.resume {
         Some(dir) => {
-            let t = Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
+            let t =
+                AnyTrainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
             if t.restarted() {
                 eprintln!(
                     "{} has no checkpoint yet: restarting the run from step 0 with its config.toml",
@@ -182,7 +184,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
                 .out
                 .clone()
                 .unwrap_or_else(|| RunDir::default_path(&cfg));
-            Trainer::create(&cfg, &out)
+            AnyTrainer::create(&cfg, &out)
                 .with_context(|| format!("creating run in {}", out.display()))?
         }
     };
@@ -196,6 +198,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     }
     let cfg = trainer.config().clone();
     eprintln!("{}", describe(&cfg));
+    if cfg.algo == Algo::Mappo {
+        eprintln!("{}", cfg.mappo.describe());
+    }
     let n_envs = cfg.n_envs as u64;
     if !cfg.total_steps.is_multiple_of(n_envs) {
         eprintln!(
