@@ -101,6 +101,28 @@ pub struct TrainState {
 }
 
 impl TrainState {
+    /// The state of a run at step 0 of `algo`, with its exploration/sampling stream `rng`.
+    pub fn fresh(algo: &str, rng: &ChaCha8Rng) -> Self {
+        Self {
+            version: CHECKPOINT_VERSION,
+            algo: algo.to_string(),
+            env_steps: 0,
+            episodes: 0,
+            updates: 0,
+            wall_s: 0.0,
+            update_credit: 0.0,
+            update_topup: 0.0,
+            loss_sum: 0.0,
+            loss_count: 0,
+            rng: RngState::of(rng),
+            best_row: None,
+            last_row: None,
+            time_rollout_s: 0.0,
+            time_update_s: 0.0,
+            time_eval_s: 0.0,
+        }
+    }
+
     pub fn best(&self) -> Option<MetricsRow> {
         self.best_row.as_deref().and_then(MetricsRow::from_csv)
     }

@@ -23,7 +23,7 @@ use pgl_env::EnvConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::checkpoint::{self, RngState, TrainState, CHECKPOINT_VERSION};
+use crate::checkpoint::{self, RngState, TrainState};
 use crate::config::TrainConfig;
 use crate::error::LearnError;
 use crate::evaluate::{EvalResult, Evaluator};
@@ -102,24 +102,7 @@ impl Trainer {
         let rollout = Rollout::new(&env_cfg, cfg.n_envs, cfg.seed, &learner)?;
         let replay = ReplayBuffer::new(cfg.buffer_episodes, rollout.shape());
         let rng = rng_for(cfg.seed);
-        let state = TrainState {
-            version: CHECKPOINT_VERSION,
-            algo: cfg.algo.to_string(),
-            env_steps: 0,
-            episodes: 0,
-            updates: 0,
-            wall_s: 0.0,
-            update_credit: 0.0,
-            update_topup: 0.0,
-            loss_sum: 0.0,
-            loss_count: 0,
-            rng: RngState::of(&rng),
-            best_row: None,
-            last_row: None,
-            time_rollout_s: 0.0,
-            time_update_s: 0.0,
-            time_eval_s: 0.0,
-        };
+        let state = TrainState::fresh(&cfg.algo.to_string(), &rng);
         let run = open()?;
         Ok(Self {
             cfg: cfg.clone(),
@@ -286,21 +269,7 @@ impl Trainer {
         }
         self.save_last(wall(&session))?;
         on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
-        let summary = Summary {
-            algo: self.cfg.algo.to_string(),
-            grid: self.cfg.grid,
-            seed: self.cfg.seed,
-            env_steps: self.state.env_steps,
-            episodes: self.state.episodes,
-            updates: self.state.updates,
-            wall_s: self.state.wall_s,
-            finished,
-            last_eval: self.state.last(),
-            best_eval: self.state.best(),
-            time_rollout_s: self.state.time_rollout_s,
-            time_update_s: self.state.time_update_s,
-            time_eval_s: self.state.time_eval_s,
-        };
+        let summary = summary(&self.cfg, &self.state, finished);
         self.run.write_summary(&summary)?;
         Ok(summary)
     }
@@ -371,29 +340,7 @@ impl Trainer {
     }
 
     fn metrics_row(&mut self, r: &EvalResult, epsilon: f32, wall_s: f64) -> MetricsRow {
-        let loss = if self.state.loss_count > 0 {
-            (self.state.loss_sum / self.state.loss_count as f64) as f32
-        } else {
-            f32::NAN
-        };
-        self.state.loss_sum = 0.0;
-        self.state.loss_count = 0;
-        MetricsRow {
-            env_steps: self.state.env_steps,
-            episodes: self.state.episodes,
-            updates: self.state.updates,
-            wall_s,
-            epsilon,
-            loss,
-            eval_return_mean: r.return_mean,
-            eval_return_std: r.return_std,
-            eval_success_rate: r.success_rate,
-            eval_collision_rate: r.collision_rate,
-            eval_timeout_rate: r.timeout_rate,
-            eval_path_len_mean: r.path_len_mean,
-            eval_path_len_max: r.path_len_max,
-            eval_wall_s: r.wall_s,
-        }
+        metrics_row(&mut self.state, r, epsilon, wall_s)
     }
 
     fn save_last(&mut self, wall_s: f64) -> Result<(), LearnError> {
@@ -408,5 +355,57 @@ impl Trainer {
             &self.rollout.acting,
             &self.rollout.action_log,
         )
+    }
+}
+
+/// The metrics row of evaluation `r` at `state`'s counters; takes the mean loss since the
+/// previous row (NaN when no update was made) and starts a new mean. Shared by every loop.
+pub(crate) fn metrics_row(
+    state: &mut TrainState,
+    r: &EvalResult,
+    epsilon: f32,
+    wall_s: f64,
+) -> MetricsRow {
+    let loss = if state.loss_count > 0 {
+        (state.loss_sum / state.loss_count as f64) as f32
+    } else {
+        f32::NAN
+    };
+    state.loss_sum = 0.0;
+    state.loss_count = 0;
+    MetricsRow {
+        env_steps: state.env_steps,
+        episodes: state.episodes,
+        updates: state.updates,
+        wall_s,
+        epsilon,
+        loss,
+        eval_return_mean: r.return_mean,
+        eval_return_std: r.return_std,
+        eval_success_rate: r.success_rate,
+        eval_collision_rate: r.collision_rate,
+        eval_timeout_rate: r.timeout_rate,
+        eval_path_len_mean: r.path_len_mean,
+        eval_path_len_max: r.path_len_max,
+        eval_wall_s: r.wall_s,
+    }
+}
+
+/// The run's `summary.json` at `state`. Shared by every loop.
+pub(crate) fn summary(cfg: &TrainConfig, state: &TrainState, finished: bool) -> Summary {
+    Summary {
+        algo: cfg.algo.to_string(),
+        grid: cfg.grid,
+        seed: cfg.seed,
+        env_steps: state.env_steps,
+        episodes: state.episodes,
+        updates: state.updates,
+        wall_s: state.wall_s,
+        finished,
+        last_eval: state.last(),
+        best_eval: state.best(),
+        time_rollout_s: state.time_rollout_s,
+        time_update_s: state.time_update_s,
+        time_eval_s: state.time_eval_s,
     }
 }

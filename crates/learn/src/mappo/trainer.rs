@@ -25,12 +25,12 @@ use super::gae::StepEnd;
 use super::learner::{sample_actions, MappoLearner};
 use super::storage::{StepRecord, Storage};
 use crate::agent::AgentState;
-use crate::checkpoint::{RngState, TrainState, CHECKPOINT_VERSION};
+use crate::checkpoint::{RngState, TrainState};
 use crate::config::TrainConfig;
 use crate::error::LearnError;
 use crate::evaluate::{EvalResult, Evaluator};
 use crate::q_learner::NetDims;
-use crate::rundir::{self, MetricsRow, RunDir, Summary};
+use crate::rundir::{self, RunDir, Summary};
 use crate::runlock::RunLock;
 use crate::trainer::{Event, Progress};
 
@@ -81,24 +81,7 @@ impl MappoTrainer {
         );
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(1);
-        let state = TrainState {
-            version: CHECKPOINT_VERSION,
-            algo: cfg.algo.to_string(),
-            env_steps: 0,
-            episodes: 0,
-            updates: 0,
-            wall_s: 0.0,
-            update_credit: 0.0,
-            update_topup: 0.0,
-            loss_sum: 0.0,
-            loss_count: 0,
-            rng: RngState::of(&rng),
-            best_row: None,
-            last_row: None,
-            time_rollout_s: 0.0,
-            time_update_s: 0.0,
-            time_eval_s: 0.0,
-        };
+        let state = TrainState::fresh(&cfg.algo.to_string(), &rng);
         let run = open()?;
         let acting = Acting {
             actor: learner.actor.initial_state(rows),
@@ -369,21 +352,7 @@ impl MappoTrainer {
         }
         self.save_last(wall(&session))?;
         on_event(Event::Checkpoint(&self.run.checkpoint_dir("last")));
-        let summary = Summary {
-            algo: self.cfg.algo.to_string(),
-            grid: self.cfg.grid,
-            seed: self.cfg.seed,
-            env_steps: self.state.env_steps,
-            episodes: self.state.episodes,
-            updates: self.state.updates,
-            wall_s: self.state.wall_s,
-            finished,
-            last_eval: self.state.last(),
-            best_eval: self.state.best(),
-            time_rollout_s: self.state.time_rollout_s,
-            time_update_s: self.state.time_update_s,
-            time_eval_s: self.state.time_eval_s,
-        };
+        let summary = crate::trainer::summary(&self.cfg, &self.state, finished);
         self.run.write_summary(&summary)?;
         Ok(summary)
     }
@@ -396,30 +365,8 @@ impl MappoTrainer {
         progress: &mut Progress,
         on_event: &mut dyn FnMut(Event<'_>),
     ) -> Result<(), LearnError> {
-        let loss = if self.state.loss_count > 0 {
-            (self.state.loss_sum / self.state.loss_count as f64) as f32
-        } else {
-            f32::NAN
-        };
-        self.state.loss_sum = 0.0;
-        self.state.loss_count = 0;
-        let row = MetricsRow {
-            env_steps: self.state.env_steps,
-            episodes: self.state.episodes,
-            updates: self.state.updates,
-            wall_s,
-            // No ε-greedy exploration: the policy itself is stochastic.
-            epsilon: 0.0,
-            loss,
-            eval_return_mean: r.return_mean,
-            eval_return_std: r.return_std,
-            eval_success_rate: r.success_rate,
-            eval_collision_rate: r.collision_rate,
-            eval_timeout_rate: r.timeout_rate,
-            eval_path_len_mean: r.path_len_mean,
-            eval_path_len_max: r.path_len_max,
-            eval_wall_s: r.wall_s,
-        };
+        // No ε-greedy exploration: the policy itself is stochastic (ε column 0).
+        let row = crate::trainer::metrics_row(&mut self.state, r, 0.0, wall_s);
         self.run.append_metrics(&row)?;
         self.state.last_row = Some(row.to_csv());
         progress.last_success = Some(row.eval_success_rate);
