@@ -166,8 +166,9 @@ pub fn generate_map(cfg: &MapConfig, rng: &mut ChaCha8Rng) -> Result<Grid, EnvEr
         return Err(EnvError::config(
             "map.density",
             format!(
-                "{:?} map reached only {} of {budget} obstacle voxels within the attempt bound",
-                cfg.kind, b.count
+                "{} map reached only {} of {budget} obstacle voxels within the attempt bound",
+                format!("{:?}", cfg.kind).to_lowercase(),
+                b.count
             ),
         ));
     }

@@ -78,7 +78,7 @@ impl TrajectorySet {
             for (i, r) in e.routes.iter().enumerate() {
                 if let Some(p) = r.iter().find(|p| !grid.dims().contains(**p)) {
                     return Err(ReportError::Mismatch(format!(
-                        "{}: episode {}, UAV {i}: {p:?} is outside the {:?} grid",
+                        "{}: episode {}, UAV {i}: {p} is outside the {} grid",
                         self.label,
                         e.index,
                         grid.dims()
