@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use pgl_env::{make_instance, BatchEnv, DistanceField, EnvConfig, WorldConfig};
+use pgl_env::{make_instance, BatchEnv, DistanceField, EnvConfig, ReplanBy, WorldConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -110,12 +110,17 @@ fn main() {
         // env steps): follow the UAV's current reference path (the re-planned one) with
         // probability 0.9, otherwise a random action (episodes end by success or collision).
         // Timed with and without re-planning after every step off the path.
-        for off_path in [true, false] {
+        for (off_path, by) in [
+            (true, ReplanBy::Field),
+            (true, ReplanBy::Astar),
+            (false, ReplanBy::Field),
+        ] {
             let mut cfg = EnvConfig {
                 train_pool_size: 32,
                 ..EnvConfig::cube(size)
             };
             cfg.prior.replan_off_path = off_path;
+            cfg.prior.replan_by = by;
             let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
             let mut rng = ChaCha8Rng::seed_from_u64(7);
             let mut actions = vec![6u8; B * n];
@@ -137,13 +142,13 @@ fn main() {
                 env.step(&actions).unwrap();
                 episodes += env.drain_episodes().len();
             });
-            let tag = if off_path {
-                "re-plan off path"
-            } else {
-                "re-plan lost only"
+            let tag = match (off_path, by) {
+                (true, ReplanBy::Field) => "re-plan off path (field)",
+                (true, ReplanBy::Astar) => "re-plan off path (A*)",
+                _ => "re-plan lost only (field)",
             };
             report(
-                &format!("batch step guided {size}^3, {tag}"),
+                &format!("guided {size}^3, {tag}"),
                 t,
                 Some(((B * n) as f64, "agent-steps")),
             );

@@ -117,6 +117,20 @@ impl EnvConfig {
                 "must be >= 1 when the prior is enabled",
             ));
         }
+        let replans =
+            self.prior.enabled && (self.prior.replan_when_lost || self.prior.replan_off_path);
+        if replans
+            && self.prior.replan_by == ReplanBy::Field
+            && self.world.astar.clearance_weight > 0.0
+        {
+            return Err(EnvError::config(
+                "prior.replan_by",
+                format!(
+                    "\"field\" re-plans plain shortest paths, but world.astar.clearance_weight is {}: set replan_by = \"astar\" to re-plan with the clearance cost",
+                    self.world.astar.clearance_weight
+                ),
+            ));
+        }
         self.reward.validate()?;
         if self.train_pool_size == 0 {
             return Err(EnvError::config("train_pool_size", "must be >= 1"));
@@ -138,8 +152,8 @@ pub struct PriorConfig {
     /// ball ahead of the UAV has at most ~7 nodes in practice; the rest is zero-padded).
     pub k: usize,
     /// Re-plan a lost reference path (default true; ours, not the paper's). When after a step a flying UAV
-    /// has no node of its reference path within r_o, its path is re-planned by A* from its
-    /// current voxel to its target (same A* options as the offline path), so the prior is
+    /// has no node of its reference path within r_o, its path is re-planned from its
+    /// current voxel to its target ([`PriorConfig::replan_by`]), so the prior is
     /// never empty. False keeps the paper's fixed offline paths: a UAV that strays from its
     /// path sees an empty Ω until it finds the path again. Implied by `replan_off_path` (a lost
     /// UAV is off its path), so it only matters when that is false.
@@ -156,6 +170,24 @@ pub struct PriorConfig {
     /// The entries hold the same information as offsets; the hint lays it out per action, like
     /// the clearance rays, so that a Q head reads it directly (docs/ENV.md, "Prior").
     pub move_hint: bool,
+    /// How a reference path is re-planned (TOML `replan_by = "field"` or `"astar"`; ours).
+    /// Both give a shortest path from the UAV's voxel to its target; they differ only in which
+    /// of several equally short paths they pick.
+    pub replan_by: ReplanBy,
+}
+
+/// The search that re-plans a reference path ([`PriorConfig::replan_by`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReplanBy {
+    /// Walk down the target's BFS distance field, which every instance already holds
+    /// (default): O(path length), and the path A* returns with that exact heuristic and its tie
+    /// rule (`crate::descent`). Needs plain shortest paths: `world.astar.clearance_weight = 0`.
+    #[default]
+    Field,
+    /// A* with the offline paths' options (Manhattan heuristic), the re-planning up to
+    /// commit 23a846f; it may pick another equally short path.
+    Astar,
 }
 
 impl Default for PriorConfig {
@@ -166,6 +198,7 @@ impl Default for PriorConfig {
             replan_when_lost: true,
             replan_off_path: true,
             move_hint: true,
+            replan_by: ReplanBy::Field,
         }
     }
 }

@@ -18,7 +18,8 @@
 use std::sync::Arc;
 
 use crate::astar::AstarSearcher;
-use crate::config::{EnvConfig, ShapingDistance};
+use crate::config::{EnvConfig, ReplanBy, ShapingDistance};
+use crate::descent::descend;
 use crate::error::EnvError;
 use crate::grid::{Action, Pos};
 use crate::obs::ObsLayout;
@@ -256,14 +257,17 @@ impl Env {
             }
             let target = inst.scenario.targets[i];
             let mut path = std::mem::take(&mut self.paths[i]);
-            let found = searcher.search(
-                &inst.grid,
-                Some(&inst.distance),
-                p,
-                target,
-                self.cfg.world.astar,
-                &mut path,
-            );
+            let found = match self.cfg.prior.replan_by {
+                ReplanBy::Field => descend(&inst.target_fields[i], inst.dims(), p, &mut path),
+                ReplanBy::Astar => searcher.search(
+                    &inst.grid,
+                    Some(&inst.distance),
+                    p,
+                    target,
+                    self.cfg.world.astar,
+                    &mut path,
+                ),
+            };
             if found {
                 self.replans += 1;
             } else {
@@ -875,6 +879,49 @@ mod tests {
         e.step(&[PZ]).unwrap();
         assert_eq!(e.replans(), 0);
         assert_eq!(e.reference_path(0), inst.ref_paths[0].as_slice());
+    }
+
+    #[test]
+    fn field_and_astar_replanning_both_hold_shortest_paths() {
+        use rand::{Rng, SeedableRng};
+        let world = crate::world::WorldConfig::cube(20);
+        for seed in 1..4u64 {
+            let inst = Arc::new(crate::world::make_instance(&world, seed).unwrap());
+            let mut envs = [ReplanBy::Field, ReplanBy::Astar].map(|by| {
+                let mut cfg = EnvConfig::default();
+                cfg.prior.replan_by = by;
+                Env::new(&cfg, inst.clone(), false).unwrap()
+            });
+            let n = inst.n_uavs();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut actions = vec![STAY; n];
+            for _ in 0..60 {
+                if envs[0].is_done() {
+                    break;
+                }
+                actions.iter_mut().for_each(|a| *a = rng.gen_range(0..7));
+                for e in &mut envs {
+                    e.step(&actions).unwrap();
+                }
+                // Paths do not steer the dynamics; each held path is a shortest one from its
+                // first node (the UAV's voxel when it was re-planned) to the target.
+                assert_eq!(envs[0].positions(), envs[1].positions());
+                for e in &envs {
+                    for i in 0..n {
+                        let path = e.reference_path(i);
+                        let first = inst.geodesic_to_target(i, path[0]).unwrap();
+                        assert_eq!(path.len() as u32, first + 1, "seed {seed} uav {i}");
+                        assert_eq!(path.last(), Some(&inst.scenario.targets[i]));
+                    }
+                }
+            }
+            for e in &envs {
+                assert!(
+                    e.replans() > 0,
+                    "seed {seed}: random moves re-planned nothing"
+                );
+            }
+        }
     }
 
     #[test]

@@ -14,6 +14,7 @@ pub mod astar;
 pub mod atomic;
 pub mod batch;
 pub mod config;
+pub mod descent;
 pub mod distance;
 pub mod env;
 pub mod error;
@@ -32,7 +33,9 @@ pub mod world;
 pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
 pub use atomic::write_atomic;
 pub use batch::BatchEnv;
-pub use config::{EnvConfig, PriorConfig, RewardConfig, ShapingAggregate, ShapingDistance};
+pub use config::{
+    EnvConfig, PriorConfig, ReplanBy, RewardConfig, ShapingAggregate, ShapingDistance,
+};
 pub use distance::DistanceField;
 pub use env::{Env, EpisodeStats, StepInfo};
 pub use error::EnvError;

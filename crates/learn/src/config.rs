@@ -29,6 +29,46 @@ pub enum ConfigError {
 }
 
 /// Reads a config file's text.
+/// Fields added to the run configuration after its first release, with the commit up to
+/// which runs were made without them and the value that reproduces those runs. A run file
+/// lacking one of these keys was written by such a build ([`TrainConfig::from_run_file`]).
+pub const RUN_FILE_LEGACY: &[(&[&str], &str)] = &[
+    // Up to 2923d9b: the first update once the buffer held one whole batch (PyMARL's rule),
+    // no update floor.
+    (
+        &["learn_start_episodes"],
+        "the file's batch_episodes (128 by default)",
+    ),
+    (&["min_updates_per_step"], "0"),
+    // Up to 23a846f: re-planning by A*.
+    (&["env", "prior", "replan_by"], "\"astar\""),
+];
+
+/// Inserts [`RUN_FILE_LEGACY`]'s values for the keys `doc` lacks.
+fn fill_legacy(doc: &mut toml::Table) {
+    use toml::Value;
+    let batch = doc
+        .get("batch_episodes")
+        .cloned()
+        .unwrap_or(Value::Integer(TrainConfig::default().batch_episodes as i64));
+    doc.entry("learn_start_episodes").or_insert(batch);
+    doc.entry("min_updates_per_step")
+        .or_insert(Value::Float(0.0));
+    let env = doc
+        .entry("env")
+        .or_insert_with(|| Value::Table(Default::default()));
+    if let Some(env) = env.as_table_mut() {
+        let prior = env
+            .entry("prior")
+            .or_insert_with(|| Value::Table(Default::default()));
+        if let Some(prior) = prior.as_table_mut() {
+            prior
+                .entry("replan_by")
+                .or_insert(Value::String("astar".into()));
+        }
+    }
+}
+
 fn read(path: &Path) -> Result<String, ConfigError> {
     std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
         path: path.to_path_buf(),
@@ -224,9 +264,18 @@ impl TrainConfig {
     /// Reads the `config.toml` a run or checkpoint directory holds. Files written before the
     /// overridden `env` fields were resolved on save carry stale values there (e.g. a 20³
     /// `env.world.map.dims` beside `grid = 30`); the run always overrode them, so they are
-    /// ignored here instead of rejected.
+    /// ignored here instead of rejected. A field added after the file was written takes the
+    /// value that reproduces the run ([`RUN_FILE_LEGACY`]), not today's default, so `--resume`
+    /// and `eval` of an old run give its own numbers.
     pub fn from_run_file(path: &Path) -> Result<Self, ConfigError> {
-        let cfg = Self::parse(&read(path)?, &path.display().to_string())?.resolved();
+        let origin = path.display().to_string();
+        let mut doc: toml::Table =
+            toml::from_str(&read(path)?).map_err(|error| ConfigError::Parse {
+                origin: origin.clone(),
+                error,
+            })?;
+        fill_legacy(&mut doc);
+        let cfg = Self::parse(&doc.to_string(), &origin)?.resolved();
         cfg.validate()?;
         Ok(cfg)
     }
@@ -657,6 +706,27 @@ mod tests {
         std::fs::write(&p, old).unwrap();
         let c = TrainConfig::from_run_file(&p).unwrap();
         assert_eq!(c.env.world.map.dims, Dims::cube(30));
+    }
+
+    #[test]
+    fn run_files_without_later_fields_get_the_values_they_were_made_with() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("config.toml");
+        std::fs::write(&p, "grid = 20\nbatch_episodes = 64\n").unwrap();
+        let old = TrainConfig::from_run_file(&p).unwrap();
+        assert_eq!(old.learn_start_episodes, 64);
+        assert_eq!(old.min_updates_per_step, 0.0);
+        assert_eq!(old.env.prior.replan_by, pgl_env::ReplanBy::Astar);
+        // A file of today's build keeps its own values, and an experiment file its defaults.
+        let now = TrainConfig::default();
+        std::fs::write(&p, now.to_toml()).unwrap();
+        let back = TrainConfig::from_run_file(&p).unwrap();
+        assert_eq!(back.learn_start_episodes, now.learn_start_episodes);
+        assert_eq!(back.min_updates_per_step, now.min_updates_per_step);
+        assert_eq!(back.env.prior.replan_by, pgl_env::ReplanBy::Field);
+        let exp = TrainConfig::from_toml_str("grid = 20\n", "x").unwrap();
+        assert_eq!(exp.env.prior.replan_by, pgl_env::ReplanBy::Field);
+        assert_eq!(exp.learn_start_episodes, 16);
     }
 
     #[test]

@@ -147,6 +147,25 @@ impl GoalDistances {
         Self { target, dist }
     }
 
+    /// The same table from a BFS field the environment already computed for `target`
+    /// (`pgl_env::Instance::target_fields`, in [`Dims::index`] order, `u32::MAX` where
+    /// unreachable): a row-by-row copy into the padded layout instead of a second BFS.
+    /// `field` must have `graph.dims().len()` entries.
+    pub fn from_field(graph: &Graph, target: Cell, field: &[u32]) -> Self {
+        let (dims, padded) = (graph.dims, graph.padded);
+        assert_eq!(field.len(), dims.len(), "field of another grid size");
+        let mut dist = vec![NONE; graph.len()];
+        for z in 0..dims.nz {
+            for y in 0..dims.ny {
+                let src = dims.nx * (y + dims.ny * z);
+                let dst = 1 + padded.nx * ((y + 1) + padded.ny * (z + 1));
+                dist[dst..dst + dims.nx].copy_from_slice(&field[src..src + dims.nx]);
+            }
+        }
+        debug_assert_eq!(dist[target as usize], 0);
+        Self { target, dist }
+    }
+
     /// The cell the distances lead to.
     pub fn target(&self) -> Cell {
         self.target
@@ -218,8 +237,11 @@ mod tests {
                 continue;
             }
             let target = dims.pos(free[rng.gen_range(0..free.len())]);
-            let h = GoalDistances::new(&graph, graph.cell(target).unwrap());
+            let cell = graph.cell(target).unwrap();
+            let h = GoalDistances::new(&graph, cell);
             let reference = pgl_env::bfs_distances(&g, target);
+            let copied = GoalDistances::from_field(&graph, cell, &reference);
+            assert_eq!(copied.dist, h.dist, "case {case}: padding included");
             for (i, &d) in reference.iter().enumerate() {
                 let c = graph.cell(dims.pos(i)).unwrap();
                 assert_eq!(h.get(c), d, "case {case}, voxel {:?}", dims.pos(i));

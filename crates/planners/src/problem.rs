@@ -13,7 +13,7 @@
 //! of that UAV's path in the trajectory file. `soc = Σ c_i`, `makespan = max c_i`, and
 //! `soc_lb = Σ` (independent shortest-path length), a lower bound on every planner's `soc`.
 
-use pgl_env::{Grid, Pos};
+use pgl_env::{Grid, Instance, Pos};
 use serde::{Deserialize, Serialize};
 
 use crate::error::PlanError;
@@ -48,6 +48,30 @@ impl Problem {
         targets: &[Pos],
         max_steps: u32,
     ) -> Result<Self, PlanError> {
+        Self::build(grid, starts, targets, max_steps, None)
+    }
+
+    /// [`Problem::new`] for an environment instance, whose BFS target fields
+    /// ([`Instance::target_fields`]) become the goal-distance tables without a second BFS per
+    /// UAV (the same distances: tested).
+    pub fn from_instance(inst: &Instance, max_steps: u32) -> Result<Self, PlanError> {
+        let fields = (inst.target_fields.len() == inst.n_uavs()).then_some(&inst.target_fields[..]);
+        Self::build(
+            &inst.grid,
+            &inst.scenario.starts,
+            &inst.scenario.targets,
+            max_steps,
+            fields,
+        )
+    }
+
+    fn build(
+        grid: &Grid,
+        starts: &[Pos],
+        targets: &[Pos],
+        max_steps: u32,
+        fields: Option<&[Vec<u32>]>,
+    ) -> Result<Self, PlanError> {
         if starts.len() != targets.len() {
             return Err(PlanError::AgentCount {
                 starts: starts.len(),
@@ -80,7 +104,14 @@ impl Problem {
         let target_cells = cells(targets, "target")?;
         let mut h = Vec::with_capacity(targets.len());
         for (agent, (&s, &t)) in start_cells.iter().zip(&target_cells).enumerate() {
-            let d = GoalDistances::new(&graph, t);
+            // A field that is not this target's (a hand-edited instance) is recomputed.
+            let dims = grid.dims();
+            let d = match fields.map(|f| &f[agent]) {
+                Some(f) if f.len() == dims.len() && f[dims.index(targets[agent])] == 0 => {
+                    GoalDistances::from_field(&graph, t, f)
+                }
+                _ => GoalDistances::new(&graph, t),
+            };
             let needed = d.get(s);
             if needed == NONE {
                 return Err(PlanError::Unreachable {
@@ -253,6 +284,29 @@ pub fn soc_makespan<T>(paths: &[Vec<T>]) -> (u64, u64) {
 mod tests {
     use super::*;
     use pgl_env::Dims;
+
+    #[test]
+    fn an_instance_gives_the_same_tables_without_its_own_bfs() {
+        let world = pgl_env::WorldConfig::cube(12);
+        for seed in 0..5 {
+            let inst = pgl_env::make_instance(&world, seed).unwrap();
+            let (s, t) = (&inst.scenario.starts, &inst.scenario.targets);
+            let fresh = Problem::new(&inst.grid, s, t, 200).unwrap();
+            let reused = Problem::from_instance(&inst, 200).unwrap();
+            for a in 0..inst.n_uavs() {
+                assert_eq!(reused.h(a).target(), fresh.h(a).target());
+                for c in 0..fresh.graph().len() as Cell {
+                    assert_eq!(reused.h(a).get(c), fresh.h(a).get(c), "seed {seed} uav {a}");
+                }
+            }
+            // A field that is not the target's own is not trusted.
+            let mut wrong = inst.clone();
+            wrong.target_fields.swap(0, 1);
+            let p = Problem::from_instance(&wrong, 200).unwrap();
+            assert_eq!(p.h(0).get(p.target(0)), 0);
+            assert_eq!(p.soc_lb(), fresh.soc_lb());
+        }
+    }
 
     #[test]
     fn rejects_bad_problems() {

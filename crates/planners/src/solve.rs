@@ -73,15 +73,11 @@ impl Planner {
 
     /// Plans one instance. An instance that some UAV cannot finish within `max_steps` even
     /// alone is `StepLimit` (written as `unsolved`), not an error. The reported `comp_time` includes building the search tables
-    /// (neighbour table and one BFS per UAV), as a user running the planner pays it.
+    /// (the padded graph, and the goal-distance tables copied from the instance's BFS target
+    /// fields, which loading the instance computed), as a user running the planner pays it.
     pub fn plan(&self, inst: &Instance, max_steps: u32) -> Result<PlanOutcome, PlanError> {
         let clock = Instant::now();
-        let pr = match Problem::new(
-            &inst.grid,
-            &inst.scenario.starts,
-            &inst.scenario.targets,
-            max_steps,
-        ) {
+        let pr = match Problem::from_instance(inst, max_steps) {
             Ok(pr) => pr,
             // Not a bad problem: no solution within this step limit.
             Err(PlanError::TooFar { .. }) => return Ok(self.step_limit(clock.elapsed())),
