@@ -39,6 +39,8 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Tables and plots from run directories and trajectory files.
     Report(cmd::report::ReportArgs),
+    /// Write an offline 3D viewer page (HTML) of a suite's routes, or of a run's checkpoint.
+    View(cmd::view::ViewArgs),
     /// Developer tools (e.g. dumping one training update for parity checks).
     Debug(cmd::debug::DebugArgs),
 }
@@ -89,6 +91,7 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => done(cmd::eval::run(a)),
         Command::Report(a) => done(cmd::report::run(a)),
+        Command::View(a) => done(cmd::view::run(a)),
         Command::Debug(a) => done(cmd::debug::run(a)),
     }
 }

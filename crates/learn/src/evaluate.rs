@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pgl_env::{
-    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, Outcome, Suite, SuiteFile, TrajectoryFile,
+    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, Outcome, Suite, SuiteFile, SuiteRef,
+    TrajectoryFile,
 };
 
 use crate::agent::AgentState;
@@ -196,6 +197,18 @@ pub fn resolve_checkpoint(dir: &Path) -> Result<PathBuf, LearnError> {
     )))
 }
 
+/// The evaluation suite of a checkpoint's run (or run directory's): its `grid`, `eval_seed`,
+/// `eval_count` and world, the suite every evaluation during training used.
+pub fn checkpoint_suite(dir: &Path) -> Result<Suite, LearnError> {
+    let cfg = checkpoint::load_config(&resolve_checkpoint(dir)?)?;
+    Ok(Evaluator::suite_for(
+        &cfg.env_config(),
+        cfg.grid,
+        cfg.eval_seed,
+        cfg.eval_count,
+    ))
+}
+
 /// Greedy evaluation of a checkpoint (or run directory) on a suite: the file `suite` when given
 /// (the documented suite JSON), otherwise the run's own evaluation suite. Returns the metrics and
 /// the trajectories in the format the planners and the validator share.
@@ -203,9 +216,6 @@ pub fn evaluate_checkpoint(
     dir: &Path,
     suite: Option<&Path>,
 ) -> Result<(EvalResult, TrajectoryFile), LearnError> {
-    let ck = resolve_checkpoint(dir)?;
-    let cfg = checkpoint::load_config(&ck)?;
-    let env_cfg = cfg.env_config();
     let env_err = |e: pgl_env::EnvError| LearnError::Env(e.to_string());
     let (instances, suite_ref) = match suite {
         Some(path) => {
@@ -214,12 +224,25 @@ pub fn evaluate_checkpoint(
             (inst, file.suite_ref())
         }
         None => {
-            let s = Evaluator::suite_for(&env_cfg, cfg.grid, cfg.eval_seed, cfg.eval_count);
+            let s = checkpoint_suite(dir)?;
             let inst = s.instances().map_err(env_err)?;
             let r = s.suite_ref(&inst);
             (inst, r)
         }
     };
+    evaluate_checkpoint_on(dir, instances, suite_ref)
+}
+
+/// Greedy evaluation of a checkpoint (or run directory) on `instances`, decoded from the suite
+/// that `suite_ref` names (the trajectories refer to it).
+pub fn evaluate_checkpoint_on(
+    dir: &Path,
+    instances: Vec<Instance>,
+    suite_ref: SuiteRef,
+) -> Result<(EvalResult, TrajectoryFile), LearnError> {
+    let ck = resolve_checkpoint(dir)?;
+    let cfg = checkpoint::load_config(&ck)?;
+    let env_cfg = cfg.env_config();
     let mut ev = Evaluator::new(&env_cfg, instances)?;
     let (n_agents, obs_dim, state_dim) = ev.dims();
     let dims = NetDims {

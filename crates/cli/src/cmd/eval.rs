@@ -18,7 +18,7 @@ pub enum Which {
 }
 
 impl Which {
-    fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Which::Best => "best",
             Which::Last => "last",
@@ -43,8 +43,9 @@ pub struct EvalArgs {
     pub out: PathBuf,
 }
 
-/// The checkpoint directory to evaluate and a note saying which one it is.
-fn pick(dir: &Path, which: Option<Which>) -> anyhow::Result<(PathBuf, String)> {
+/// The checkpoint directory to evaluate and a note saying which one it is (also used by
+/// `pglqmix view RUN_DIR`).
+pub(crate) fn pick(dir: &Path, which: Option<Which>) -> anyhow::Result<(PathBuf, String)> {
     let ck = dir.join("checkpoints");
     if !ck.is_dir() {
         if let Some(w) = which {

@@ -7,3 +7,4 @@ pub mod report;
 pub mod suite;
 pub mod train;
 pub mod validate;
+pub mod view;

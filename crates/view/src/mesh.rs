@@ -1,0 +1,168 @@
+//! The obstacles of one map as few rectangles: every exposed voxel face (a blocked voxel next
+//! to a free one or to the outside of the grid), merged greedily into maximal rectangles per
+//! plane. A city block of `w × d × h` voxels becomes six quads instead of `w·d·h` cubes, so
+//! the page draws a 40³ map with a few hundred quads and the routes stay visible through the
+//! transparent walls (never one mesh per voxel).
+//!
+//! A quad is six integers `[face, plane, u0, v0, u1, v1]`: `face = 2·axis + side` (axis 0, 1,
+//! 2 = x, y, z; side 1 = the face looks towards +axis), `plane` the coordinate of the face
+//! along its axis (voxel `c` spans `[c, c + 1]`), and the rectangle `[u0, u1) × [v0, v1)` in
+//! the two other axes in cyclic order (`u = (axis + 1) % 3`, `v = (axis + 2) % 3`).
+
+use pgl_env::{Grid, Pos};
+
+/// Integers per quad in [`exposed_quads`]'s flat output.
+pub const QUAD_LEN: usize = 6;
+
+/// Whether voxel `p` is blocked (outside the grid counts as free).
+fn blocked(grid: &Grid, p: [i32; 3]) -> bool {
+    let p = Pos::new(p[0], p[1], p[2]);
+    grid.dims().contains(p) && !grid.is_free(p)
+}
+
+/// The exposed faces of `grid`'s obstacles, merged into maximal rectangles plane by plane
+/// (greedy meshing), as flat quads of [`QUAD_LEN`] integers.
+pub fn exposed_quads(grid: &Grid) -> Vec<u32> {
+    let d = grid.dims();
+    let n = [d.nx, d.ny, d.nz];
+    let mut out = Vec::new();
+    let mut mask = Vec::new();
+    for axis in 0..3 {
+        let (ua, va) = ((axis + 1) % 3, (axis + 2) % 3);
+        let (nu, nv) = (n[ua], n[va]);
+        for side in 0..2 {
+            let step = if side == 1 { 1 } else { -1 };
+            for c in 0..n[axis] {
+                // mask[u + nu * v]: the face of voxel (c, u, v) on this side is exposed.
+                mask.clear();
+                mask.resize(nu * nv, false);
+                for v in 0..nv {
+                    for u in 0..nu {
+                        let mut p = [0i32; 3];
+                        p[axis] = c as i32;
+                        p[ua] = u as i32;
+                        p[va] = v as i32;
+                        let mut q = p;
+                        q[axis] += step;
+                        mask[u + nu * v] = blocked(grid, p) && !blocked(grid, q);
+                    }
+                }
+                let plane = (c + side) as u32;
+                merge(&mut mask, nu, nv, |u0, v0, u1, v1| {
+                    out.extend_from_slice(&[(2 * axis + side) as u32, plane, u0, v0, u1, v1]);
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Covers the set cells of `mask` (`nu × nv`, u fastest) with disjoint maximal rectangles,
+/// clearing them: each rectangle grows along u first, then along v while whole rows fit.
+fn merge(mask: &mut [bool], nu: usize, nv: usize, mut emit: impl FnMut(u32, u32, u32, u32)) {
+    for v in 0..nv {
+        let mut u = 0;
+        while u < nu {
+            if !mask[u + nu * v] {
+                u += 1;
+                continue;
+            }
+            let mut w = 1;
+            while u + w < nu && mask[u + w + nu * v] {
+                w += 1;
+            }
+            let mut h = 1;
+            while v + h < nv && (u..u + w).all(|x| mask[x + nu * (v + h)]) {
+                h += 1;
+            }
+            for y in v..v + h {
+                mask[u + nu * y..u + w + nu * y].fill(false);
+            }
+            emit(u as u32, v as u32, (u + w) as u32, (v + h) as u32);
+            u += w;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pgl_env::Dims;
+
+    /// Exposed unit faces counted voxel by voxel.
+    fn brute_faces(grid: &Grid) -> usize {
+        let d = grid.dims();
+        let mut count = 0;
+        for i in (0..d.len()).filter(|&i| grid.is_blocked_index(i)) {
+            let p = d.pos(i).to_array();
+            for axis in 0..3 {
+                for step in [-1, 1] {
+                    let mut q = p;
+                    q[axis] += step;
+                    count += usize::from(!blocked(grid, q));
+                }
+            }
+        }
+        count
+    }
+
+    /// Every unit face covered by the quads, checked to be covered once.
+    fn covered(quads: &[u32]) -> std::collections::HashSet<[u32; 4]> {
+        let mut set = std::collections::HashSet::new();
+        for q in quads.chunks(QUAD_LEN) {
+            for u in q[2]..q[4] {
+                for v in q[3]..q[5] {
+                    assert!(set.insert([q[0], q[1], u, v]), "overlap in {q:?}");
+                }
+            }
+        }
+        set
+    }
+
+    #[test]
+    fn a_box_is_six_quads_and_a_single_voxel_too() {
+        let mut g = Grid::empty(Dims::new(6, 5, 4));
+        g.set_blocked(Pos::new(1, 1, 1), true);
+        assert_eq!(exposed_quads(&g).len(), 6 * QUAD_LEN);
+        for x in 1..4 {
+            for y in 1..3 {
+                for z in 0..4 {
+                    g.set_blocked(Pos::new(x, y, z), true);
+                }
+            }
+        }
+        let q = exposed_quads(&g);
+        assert_eq!(q.len(), 6 * QUAD_LEN);
+        // The top face: axis z, side +, plane 4 (the grid's top), x 1..4 by y 1..3.
+        assert!(q.chunks(QUAD_LEN).any(|f| f == [5, 4, 1, 1, 4, 3]), "{q:?}");
+    }
+
+    #[test]
+    fn quads_cover_exactly_the_exposed_faces_of_a_real_map() {
+        let suite = pgl_env::Suite::new(12, 5, 3);
+        for k in 0..3 {
+            let g = suite.instance(k).unwrap().grid;
+            let q = exposed_quads(&g);
+            let faces = covered(&q);
+            assert_eq!(faces.len(), brute_faces(&g));
+            // Merging pays: far fewer quads than faces on city maps.
+            assert!(q.len() / QUAD_LEN * 2 < faces.len(), "{} quads", q.len() / 6);
+            // Every covered face belongs to a blocked voxel with a free neighbour.
+            for [face, plane, u, v] in faces {
+                let (axis, side) = ((face / 2) as usize, face % 2);
+                let mut p = [0i32; 3];
+                p[axis] = plane as i32 - side as i32;
+                p[(axis + 1) % 3] = u as i32;
+                p[(axis + 2) % 3] = v as i32;
+                let mut q = p;
+                q[axis] += if side == 1 { 1 } else { -1 };
+                assert!(blocked(&g, p) && !blocked(&g, q));
+            }
+        }
+    }
+
+    #[test]
+    fn an_empty_map_has_no_quads() {
+        assert!(exposed_quads(&Grid::empty(Dims::new(3, 3, 3))).is_empty());
+    }
+}
