@@ -80,6 +80,9 @@ pub enum ReportError {
         /// The domain it must lie in.
         why: &'static str,
     },
+    /// A PNG figure could not be drawn or encoded.
+    #[error("figure: {0}")]
+    Figure(String),
     /// Trajectories and suite disagree (episode count, UAV count, map size, off-grid points).
     #[error("{0}")]
     Mismatch(String),

@@ -16,7 +16,7 @@
 //!   (smoothing) and [`clearance`] (exact obstacle distance) → [`paths`] (one episode) →
 //!   [`path_table`] (Table 4) and [`gap`] (optimality gap against CBS);
 //! - output: [`stats`] (mean ± std), [`tables`] (Markdown/CSV), [`svg`] and [`plots`]
-//!   (figures), [`io`] (atomic writes), and [`pipeline`], the two jobs end to end that the
+//!   (SVG figures), [`png`] (the same figures and an isometric still as PNG, with plotters), [`io`] (atomic writes), and [`pipeline`], the two jobs end to end that the
 //!   `pglqmix report` command calls.
 
 #![warn(missing_docs)]
@@ -33,6 +33,7 @@ pub mod path_table;
 pub mod paths;
 pub mod pipeline;
 pub mod plots;
+pub mod png;
 pub mod runs;
 pub mod stats;
 pub mod svg;

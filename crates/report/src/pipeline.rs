@@ -3,10 +3,11 @@
 //! atomically into one output directory, and return the Markdown summary to print.
 //!
 //! `curves`: run directories → `curves.md` (Tables 2 and 3), `table2.csv`, `table3.csv`,
-//! `runs.csv`, and per grid `reward_<n>.svg`, `success_<n>.svg`.
+//! `runs.csv`, and per grid `reward_<n>.svg`, `success_<n>.svg` (and `.png` of each).
 //! `paths`: suite + trajectory files (+ CBS reference) → `paths.md` (Table 4 smoothed and raw,
 //! optimality gap), `table4_smoothed.csv`, `table4_raw.csv`, `episodes.csv`, `gap.csv`, and
-//! `episode<k>_<algo>.svg` projections of one episode per algorithm.
+//! `episode<k>_<algo>.svg` projections of one episode per algorithm, the same as `.png`, and
+//! `episode<k>_<algo>_iso.png`, an isometric 3D still of the map with the routes.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,6 +23,7 @@ use crate::metrics_csv::{RETURN_COLUMN, SUCCESS_COLUMN};
 use crate::path_table::{episodes_table, measure_set, table4, RouteKind};
 use crate::paths::PathOptions;
 use crate::plots::{curve_plot, trajectory_plot, Band, RouteView};
+use crate::png::{curve_png, iso_png, routes_png};
 use crate::runs::{group_runs, load_run, runs_table, table2, table3};
 use crate::tables::{display_name, Table};
 use crate::traj::{load_suite, load_trajectories};
@@ -36,9 +38,9 @@ pub struct ReportOutput {
 }
 
 impl ReportOutput {
-    fn write(&mut self, out: &Path, name: &str, content: &str) -> Result<()> {
+    fn write(&mut self, out: &Path, name: &str, content: impl AsRef<[u8]>) -> Result<()> {
         let path = out.join(name);
-        write_atomic(&path, content.as_bytes())?;
+        write_atomic(&path, content.as_ref())?;
         self.files.push(path);
         Ok(())
     }
@@ -141,22 +143,23 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
             None => (String::new(), String::new()),
         };
         let (rew, suc): (Vec<Band>, Vec<Band>) = bands.into_iter().unzip();
-        let svg = curve_plot(
-            &rew,
-            &format!("Evaluation return{label}"),
-            "mean greedy return",
-            1.0,
-            None,
-        );
-        o.write(out, &format!("reward{suffix}.svg"), &svg)?;
-        let svg = curve_plot(
-            &suc,
-            &format!("Evaluation success{label}"),
-            "success rate (%)",
-            100.0,
-            Some((0.0, 100.0)),
-        );
-        o.write(out, &format!("success{suffix}.svg"), &svg)?;
+        let figures = [
+            ("reward", &rew, format!("Evaluation return{label}"), "mean greedy return", 1.0, None),
+            (
+                "success",
+                &suc,
+                format!("Evaluation success{label}"),
+                "success rate (%)",
+                100.0,
+                Some((0.0, 100.0)),
+            ),
+        ];
+        for (stem, bands, title, y_label, scale, range) in figures {
+            let svg = curve_plot(bands, &title, y_label, scale, range);
+            o.write(out, &format!("{stem}{suffix}.svg"), &svg)?;
+            let png = curve_png(bands, &title, y_label, scale, range)?;
+            o.write(out, &format!("{stem}{suffix}.png"), &png)?;
+        }
     }
     Ok(o)
 }
@@ -390,11 +393,12 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
             let outcome = if e.success { "success" } else { "failure" };
             let title = format!("{}, instance {k} ({outcome})", display_name(&s.label));
             let svg = trajectory_plot(&suite.maps[k], &views, &title);
-            o.write(
-                &req.out,
-                &format!("episode{k}_{}.svg", slug(&s.label)),
-                &svg,
-            )?;
+            let stem = format!("episode{k}_{}", slug(&s.label));
+            o.write(&req.out, &format!("{stem}.svg"), &svg)?;
+            let png = routes_png(&suite.maps[k], &views, &title)?;
+            o.write(&req.out, &format!("{stem}.png"), &png)?;
+            let png = iso_png(&suite.maps[k], &views, &title)?;
+            o.write(&req.out, &format!("{stem}_iso.png"), &png)?;
         }
     }
     Ok(o)

@@ -176,10 +176,9 @@
         const tube = new THREE.TubeGeometry(new Polyline(sp), Math.max(2 * sp.length, 8), r, 8, false);
         smooth.add(new THREE.Mesh(tube, new THREE.MeshLambertMaterial({ color: col })));
       }
-      const marker = new THREE.Group();
-      marker.add(new THREE.Mesh(new THREE.SphereGeometry(3.2 * r + 0.12, 20, 14), new THREE.MeshLambertMaterial({ color: col })));
-      const rim = new THREE.Mesh(new THREE.SphereGeometry(3.2 * r + 0.19, 20, 14), new THREE.MeshBasicMaterial({ color: 0x202020, side: THREE.BackSide }));
-      marker.add(rim);
+      // The UAV at the slider's step: an opaque sphere, larger than its start's.
+      const marker = new THREE.Mesh(new THREE.SphereGeometry(3.2 * r + 0.12, 20, 14),
+        new THREE.MeshLambertMaterial({ color: col, emissive: col.clone().multiplyScalar(0.3) }));
       g.add(marker);
       uavs.push({ marker, pts });
     });

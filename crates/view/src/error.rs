@@ -15,6 +15,16 @@ pub enum ViewError {
         #[source]
         source: pgl_env::EnvError,
     },
+    /// A file given as trajectories that is another kind of file (e.g. a suite).
+    #[error(
+        "{path} is not a trajectory file (its format is `{format}`; `pglqmix plan` and `pglqmix eval` write trajectory files)"
+    )]
+    NotTrajectories {
+        /// The file.
+        path: PathBuf,
+        /// Its format tag.
+        format: String,
+    },
     /// A trajectory file made on another suite than the one given.
     #[error(
         "{path} was made on suite {claimed}, not on {suite} ({actual}): give the suite file it was planned or evaluated on"

@@ -37,10 +37,23 @@ pub fn env_error(path: &Path, e: EnvError) -> ViewError {
     }
 }
 
+/// The `format` tag of a JSON file, when it has one (to name a file given in the wrong place).
+fn format_of(path: &Path) -> Option<String> {
+    let text = std::fs::read(path).ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&text).ok()?;
+    v.get("format")?.as_str().map(str::to_string)
+}
+
 /// Reads a trajectory file and checks it was made on `suite`.
 pub fn load_layer(path: &Path, suite: &SuiteInput) -> Result<Layer> {
     // Instance indices are the validator's to check against the suite's real count.
-    let file = TrajectoryFile::read_unbounded(path).map_err(|e| env_error(path, e))?;
+    let file = TrajectoryFile::read_unbounded(path).map_err(|e| match format_of(path) {
+        Some(f) if f != pgl_env::TRAJECTORY_FORMAT => ViewError::NotTrajectories {
+            path: path.to_path_buf(),
+            format: f,
+        },
+        _ => env_error(path, e),
+    })?;
     check_suite(path, &file, suite)?;
     Ok(Layer {
         name: path.display().to_string(),
