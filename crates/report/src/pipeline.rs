@@ -144,7 +144,14 @@ pub fn curves_report(runs: &[PathBuf], spec: &CurveSpec, out: &Path) -> Result<R
         };
         let (rew, suc): (Vec<Band>, Vec<Band>) = bands.into_iter().unzip();
         let figures = [
-            ("reward", &rew, format!("Evaluation return{label}"), "mean greedy return", 1.0, None),
+            (
+                "reward",
+                &rew,
+                format!("Evaluation return{label}"),
+                "mean greedy return",
+                1.0,
+                None,
+            ),
             (
                 "success",
                 &suc,

@@ -49,16 +49,15 @@
 
   // ---- geometry helpers ---------------------------------------------------------------
   const centre = (a, i) => new THREE.Vector3(a[3 * i] + 0.5, a[3 * i + 1] + 0.5, a[3 * i + 2] + 0.5);
-  const points = (flat) => {
+  // Routes and curves are delta-coded: each entry adds to the one three places before it.
+  const undelta = (d) => { const a = d.slice(); for (let i = 3; i < a.length; i++) a[i] += a[i - 3]; return a; };
+  const toPoints = (flat, scale) => {
     const out = [];
-    for (let i = 0; i + 2 < flat.length; i += 3) out.push(new THREE.Vector3(flat[i] + 0.5, flat[i + 1] + 0.5, flat[i + 2] + 0.5));
+    for (let i = 0; i + 2 < flat.length; i += 3) out.push(new THREE.Vector3(flat[i] * scale + 0.5, flat[i + 1] * scale + 0.5, flat[i + 2] * scale + 0.5));
     return out;
   };
-  const smoothPoints = (flat) => {
-    const out = [];
-    for (let i = 0; i + 2 < flat.length; i += 3) out.push(new THREE.Vector3(flat[i] / 100 + 0.5, flat[i + 1] / 100 + 0.5, flat[i + 2] / 100 + 0.5));
-    return out;
-  };
+  const points = (delta) => toPoints(undelta(delta), 1);
+  const smoothPoints = (delta) => toPoints(undelta(delta), 0.01);
 
   // A polyline as a three.js curve, for a tube along the smoothed samples.
   class Polyline extends THREE.Curve {
@@ -72,20 +71,23 @@
     }
   }
 
-  // Merged obstacle faces: [face, plane, u0, v0, u1, v1], face = 2 * axis + side.
+  // Merged obstacle faces, grouped by plane: face, plane, count, then count × (u0, v0, w, h);
+  // face = 2 * axis + side.
   function obstacleMesh(quads) {
     const pos = [], nrm = [];
-    for (let q = 0; q < quads.length; q += 6) {
-      const face = quads[q], plane = quads[q + 1];
+    for (let q = 0; q < quads.length; q += 3 + 4 * quads[q + 2]) {
+      const face = quads[q], plane = quads[q + 1], count = quads[q + 2];
       const axis = face >> 1, side = face & 1;
       const ua = (axis + 1) % 3, va = (axis + 2) % 3;
       const corner = (u, v) => { const p = [0, 0, 0]; p[axis] = plane; p[ua] = u; p[va] = v; return p; };
-      const a = corner(quads[q + 2], quads[q + 3]), b = corner(quads[q + 4], quads[q + 3]);
-      const c = corner(quads[q + 4], quads[q + 5]), d = corner(quads[q + 2], quads[q + 5]);
-      // (u, v) cyclic after the axis: a→b→c turns counter-clockwise seen from +axis.
-      const tris = side === 1 ? [a, b, c, a, c, d] : [a, c, b, a, d, c];
       const n = [0, 0, 0]; n[axis] = side === 1 ? 1 : -1;
-      for (const p of tris) { pos.push(p[0], p[1], p[2]); nrm.push(n[0], n[1], n[2]); }
+      for (let r = q + 3; r < q + 3 + 4 * count; r += 4) {
+        const u0 = quads[r], v0 = quads[r + 1], u1 = u0 + quads[r + 2], v1 = v0 + quads[r + 3];
+        const a = corner(u0, v0), b = corner(u1, v0), c = corner(u1, v1), d = corner(u0, v1);
+        // (u, v) cyclic after the axis: a→b→c turns counter-clockwise seen from +axis.
+        const tris = side === 1 ? [a, b, c, a, c, d] : [a, c, b, a, d, c];
+        for (const p of tris) { pos.push(p[0], p[1], p[2]); nrm.push(n[0], n[1], n[2]); }
+      }
     }
     const g = new THREE.BufferGeometry();
     g.setAttribute('position', new THREE.Float32BufferAttribute(pos, 3));
@@ -182,10 +184,12 @@
       g.add(marker);
       uavs.push({ marker, pts });
     });
+    // Collisions: a dark octahedron with a yellow outline, larger on larger maps.
+    const cr = Math.max(0.75, Math.max(...inst.dims) / 30);
     for (const c of run.collisions) {
       const m = new THREE.Group();
-      m.add(new THREE.Mesh(new THREE.OctahedronGeometry(0.75), new THREE.MeshBasicMaterial({ color: 0x111111, transparent: true, opacity: 0.75 })));
-      m.add(new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.OctahedronGeometry(0.8)), new THREE.LineBasicMaterial({ color: 0xffc400 })));
+      m.add(new THREE.Mesh(new THREE.OctahedronGeometry(cr), new THREE.MeshBasicMaterial({ color: 0x111111, transparent: true, opacity: 0.75 })));
+      m.add(new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.OctahedronGeometry(cr * 1.07)), new THREE.LineBasicMaterial({ color: 0xffc400 })));
       m.position.set(c.at[0] + 0.5, c.at[1] + 0.5, c.at[2] + 0.5);
       m.userData.t = c.t;
       marks.add(m);

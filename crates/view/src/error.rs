@@ -40,7 +40,9 @@ pub enum ViewError {
         actual: String,
     },
     /// `--instance` beyond the suite.
-    #[error("--instance {instance} is not an instance of {suite}, which has {count} (0 to {last})")]
+    #[error(
+        "--instance {instance} is not an instance of {suite}, which has {count} (0 to {last})"
+    )]
     NoSuchInstance {
         /// The requested instance.
         instance: usize,

@@ -4,15 +4,17 @@
 //! the page draws a 40³ map with a few hundred quads and the routes stay visible through the
 //! transparent walls (never one mesh per voxel).
 //!
-//! A quad is six integers `[face, plane, u0, v0, u1, v1]`: `face = 2·axis + side` (axis 0, 1,
-//! 2 = x, y, z; side 1 = the face looks towards +axis), `plane` the coordinate of the face
-//! along its axis (voxel `c` spans `[c, c + 1]`), and the rectangle `[u0, u1) × [v0, v1)` in
-//! the two other axes in cyclic order (`u = (axis + 1) % 3`, `v = (axis + 2) % 3`).
+//! Output, flat integers grouped by plane: `face, plane, count`, then `count` rectangles of
+//! four integers `u0, v0, w, h`, then the next plane. `face = 2·axis + side` (axis 0, 1, 2 =
+//! x, y, z; side 1 = the face looks towards +axis), `plane` is the face's coordinate along its
+//! axis (voxel `c` spans `[c, c + 1]`), and a rectangle covers `[u0, u0 + w) × [v0, v0 + h)` in
+//! the two other axes in cyclic order (`u = (axis + 1) % 3`, `v = (axis + 2) % 3`). Grouping
+//! and widths keep the page small: most rectangles of a cluttered map are unit squares.
 
 use pgl_env::{Grid, Pos};
 
-/// Integers per quad in [`exposed_quads`]'s flat output.
-pub const QUAD_LEN: usize = 6;
+/// Integers per rectangle in [`exposed_quads`]'s output (after each plane's 3-integer header).
+pub const RECT_LEN: usize = 4;
 
 /// Whether voxel `p` is blocked (outside the grid counts as free).
 fn blocked(grid: &Grid, p: [i32; 3]) -> bool {
@@ -21,7 +23,7 @@ fn blocked(grid: &Grid, p: [i32; 3]) -> bool {
 }
 
 /// The exposed faces of `grid`'s obstacles, merged into maximal rectangles plane by plane
-/// (greedy meshing), as flat quads of [`QUAD_LEN`] integers.
+/// (greedy meshing), grouped by plane as the module describes.
 pub fn exposed_quads(grid: &Grid) -> Vec<u32> {
     let d = grid.dims();
     let n = [d.nx, d.ny, d.nz];
@@ -47,10 +49,18 @@ pub fn exposed_quads(grid: &Grid) -> Vec<u32> {
                         mask[u + nu * v] = blocked(grid, p) && !blocked(grid, q);
                     }
                 }
-                let plane = (c + side) as u32;
+                let head = out.len();
+                out.extend_from_slice(&[(2 * axis + side) as u32, (c + side) as u32, 0]);
+                let mut count = 0;
                 merge(&mut mask, nu, nv, |u0, v0, u1, v1| {
-                    out.extend_from_slice(&[(2 * axis + side) as u32, plane, u0, v0, u1, v1]);
+                    out.extend_from_slice(&[u0, v0, u1 - u0, v1 - v0]);
+                    count += 1;
                 });
+                if count == 0 {
+                    out.truncate(head);
+                } else {
+                    out[head + 2] = count;
+                }
             }
         }
     }
@@ -106,10 +116,25 @@ mod tests {
         count
     }
 
+    /// The quads as `[face, plane, u0, v0, u1, v1]`.
+    fn quads(flat: &[u32]) -> Vec<[u32; 6]> {
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < flat.len() {
+            let (face, plane, count) = (flat[i], flat[i + 1], flat[i + 2] as usize);
+            assert!(count > 0, "an empty plane group");
+            for r in flat[i + 3..i + 3 + RECT_LEN * count].chunks(RECT_LEN) {
+                out.push([face, plane, r[0], r[1], r[0] + r[2], r[1] + r[3]]);
+            }
+            i += 3 + RECT_LEN * count;
+        }
+        out
+    }
+
     /// Every unit face covered by the quads, checked to be covered once.
-    fn covered(quads: &[u32]) -> std::collections::HashSet<[u32; 4]> {
+    fn covered(quads: &[[u32; 6]]) -> std::collections::HashSet<[u32; 4]> {
         let mut set = std::collections::HashSet::new();
-        for q in quads.chunks(QUAD_LEN) {
+        for q in quads {
             for u in q[2]..q[4] {
                 for v in q[3]..q[5] {
                     assert!(set.insert([q[0], q[1], u, v]), "overlap in {q:?}");
@@ -123,7 +148,7 @@ mod tests {
     fn a_box_is_six_quads_and_a_single_voxel_too() {
         let mut g = Grid::empty(Dims::new(6, 5, 4));
         g.set_blocked(Pos::new(1, 1, 1), true);
-        assert_eq!(exposed_quads(&g).len(), 6 * QUAD_LEN);
+        assert_eq!(quads(&exposed_quads(&g)).len(), 6);
         for x in 1..4 {
             for y in 1..3 {
                 for z in 0..4 {
@@ -131,10 +156,10 @@ mod tests {
                 }
             }
         }
-        let q = exposed_quads(&g);
-        assert_eq!(q.len(), 6 * QUAD_LEN);
+        let q = quads(&exposed_quads(&g));
+        assert_eq!(q.len(), 6);
         // The top face: axis z, side +, plane 4 (the grid's top), x 1..4 by y 1..3.
-        assert!(q.chunks(QUAD_LEN).any(|f| f == [5, 4, 1, 1, 4, 3]), "{q:?}");
+        assert!(q.contains(&[5, 4, 1, 1, 4, 3]), "{q:?}");
     }
 
     #[test]
@@ -142,11 +167,16 @@ mod tests {
         let suite = pgl_env::Suite::new(12, 5, 3);
         for k in 0..3 {
             let g = suite.instance(k).unwrap().grid;
-            let q = exposed_quads(&g);
+            let q = quads(&exposed_quads(&g));
             let faces = covered(&q);
             assert_eq!(faces.len(), brute_faces(&g));
             // Merging pays even on small mixed maps (half as many quads as faces here).
-            assert!(q.len() / QUAD_LEN * 2 <= faces.len(), "{} quads, {} faces", q.len() / 6, faces.len());
+            assert!(
+                q.len() * 2 <= faces.len(),
+                "{} quads, {} faces",
+                q.len(),
+                faces.len()
+            );
             // Every covered face belongs to a blocked voxel with a free neighbour.
             for [face, plane, u, v] in faces {
                 let (axis, side) = ((face / 2) as usize, face % 2);

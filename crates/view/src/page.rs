@@ -33,7 +33,8 @@ pub fn render(scene: &Scene) -> String {
     let data = data_json(scene);
     let title = pgl_report::svg::escape(&format!("pgl-qmix view: {}", scene.title));
     let fill = [title.as_str(), CSS, THREE_JS, data.as_str(), JS];
-    let mut out = String::with_capacity(TEMPLATE.len() + fill.iter().map(|f| f.len()).sum::<usize>());
+    let mut out =
+        String::with_capacity(TEMPLATE.len() + fill.iter().map(|f| f.len()).sum::<usize>());
     let mut rest = TEMPLATE;
     // Slots are filled in one pass, so a placeholder-like text inside a filling stays as is.
     for (slot, value) in SLOTS.iter().zip(fill) {
@@ -54,9 +55,16 @@ mod tests {
 
     #[test]
     fn embedded_scripts_cannot_close_their_element() {
-        for (name, text) in [("three.min.js", THREE_JS), ("view.js", JS), ("view.css", CSS)] {
+        for (name, text) in [
+            ("three.min.js", THREE_JS),
+            ("view.js", JS),
+            ("view.css", CSS),
+        ] {
             let lower = text.to_ascii_lowercase();
-            assert!(!lower.contains("</script") && !lower.contains("</style"), "{name}");
+            assert!(
+                !lower.contains("</script") && !lower.contains("</style"),
+                "{name}"
+            );
             assert!(!lower.contains("<!--"), "{name}");
         }
         assert!(THREE_LICENSE.contains("MIT License"));
@@ -80,7 +88,16 @@ mod tests {
         // attributes at all (three.js's own code mentions URLs in strings and comments, e.g.
         // its docs and the w3.org XML namespaces it never fetches; it loads nothing by itself).
         let own = format!("{TEMPLATE}{CSS}{JS}");
-        for needle in ["http://", "https://", "src=", "href=", "@import", "url(", "fetch(", "XMLHttpRequest"] {
+        for needle in [
+            "http://",
+            "https://",
+            "src=",
+            "href=",
+            "@import",
+            "url(",
+            "fetch(",
+            "XMLHttpRequest",
+        ] {
             assert!(!own.contains(needle), "{needle}");
         }
     }

@@ -1,22 +1,26 @@
 //! One colour per UAV: the report's palette (`pgl_report::svg::PALETTE`, the colours of the
-//! SVG and PNG figures) for the first ten, then hues spaced by the golden angle at a fixed
-//! saturation and lightness, so 16 or 40 UAVs still get distinct, saturated colours (the
-//! browser check finds routes by them).
+//! SVG and PNG figures) without its grey, which is the obstacles' colour here, then hues
+//! spaced by the golden angle at a fixed saturation and lightness, so 16 or 40 UAVs still get
+//! distinct, saturated colours (the browser check finds routes by their hue).
 
 use pgl_report::svg::PALETTE;
 
 /// `n` colours as `#rrggbb`.
 pub fn palette(n: usize) -> Vec<String> {
+    let base: Vec<&str> = PALETTE.iter().copied().filter(|&c| c != GREY).collect();
     (0..n)
-        .map(|i| match PALETTE.get(i) {
+        .map(|i| match base.get(i) {
             Some(c) => (*c).to_string(),
             None => {
-                let hue = (i - PALETTE.len()) as f64 * 137.507_764 % 360.0;
+                let hue = (i - base.len()) as f64 * 137.507_764 % 360.0;
                 hsl_hex(hue, 0.75, 0.45)
             }
         })
         .collect()
 }
+
+/// The report palette's grey, left out.
+const GREY: &str = "#7f7f7f";
 
 /// HSL (hue in degrees, saturation and lightness in [0, 1]) as `#rrggbb`.
 fn hsl_hex(h: f64, s: f64, l: f64) -> String {
@@ -44,7 +48,8 @@ mod tests {
     fn the_report_palette_comes_first_and_every_colour_differs() {
         let p = palette(40);
         assert_eq!(p[0], "#1f77b4");
-        assert_eq!(p[9], "#17becf");
+        assert_eq!(p[8], "#17becf");
+        assert!(!p.contains(&GREY.to_string()));
         let set: std::collections::HashSet<&String> = p.iter().collect();
         assert_eq!(set.len(), 40);
         assert_eq!(hsl_hex(0.0, 1.0, 0.5), "#ff0000");

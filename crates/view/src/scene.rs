@@ -5,8 +5,10 @@
 //! (`pgl_planners::validate`, the environment's own rules). The page's script draws this and
 //! nothing else, so every mark on screen comes from the same code as the numbers in reports.
 //!
-//! Compact on purpose (one JSON blob in the page): positions are flat `[x0, y0, z0, x1, …]`
-//! integer arrays; smoothed curves are flat arrays of hundredths of a voxel.
+//! Compact on purpose (one JSON blob in the page): starts and targets are flat `[x0, y0, z0,
+//! x1, …]` integer arrays; routes and reference paths are *delta-coded* flat arrays (the first
+//! position, then each step's change: mostly 0 and ±1); smoothed curves are delta-coded in
+//! hundredths of a voxel. A decoder adds each entry to the one three places before it.
 
 use std::collections::HashMap;
 
@@ -120,13 +122,13 @@ pub struct InstanceScene {
     pub dims: [usize; 3],
     /// Number of obstacle voxels.
     pub obstacles: usize,
-    /// Exposed obstacle faces, merged ([`crate::mesh::QUAD_LEN`] integers a quad).
+    /// Exposed obstacle faces, merged and grouped by plane ([`crate::mesh`]).
     pub quads: Vec<u32>,
     /// Starts, flat.
     pub starts: Vec<i32>,
     /// Targets, flat.
     pub targets: Vec<i32>,
-    /// A* reference paths per UAV, flat (only with `reference_paths`).
+    /// A* reference paths per UAV, delta-coded (only with `reference_paths`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<Vec<Vec<i32>>>,
     /// `runs[f]`: file `f`'s episode on this instance, `None` when it has none.
@@ -142,9 +144,10 @@ pub struct RunScene {
     pub outcome: &'static str,
     /// Episode length (steps).
     pub steps: usize,
-    /// Voxel route per UAV, flat, one position per step.
+    /// Voxel route per UAV, delta-coded, one position per step.
     pub paths: Vec<Vec<i32>>,
-    /// B-spline smoothing per UAV, flat, hundredths of a voxel, `samples_per_step` a step.
+    /// B-spline smoothing per UAV, delta-coded hundredths of a voxel, `samples_per_step` a
+    /// step.
     pub smooth: Vec<Vec<i32>>,
     /// Flight distance per UAV (voxels moved).
     pub lengths: Vec<f64>,
@@ -193,6 +196,20 @@ fn outcome_name(o: Outcome) -> &'static str {
     }
 }
 
+/// Delta coding of a flat list of 3D points: the first point, then each point minus the one
+/// before (saturating, for hostile off-grid values).
+pub fn delta3(flat: &[i32]) -> Vec<i32> {
+    (0..flat.len())
+        .map(|i| {
+            if i < 3 {
+                flat[i]
+            } else {
+                flat[i].saturating_sub(flat[i - 3])
+            }
+        })
+        .collect()
+}
+
 fn round2(x: f64) -> f64 {
     (x * 100.0).round() / 100.0
 }
@@ -202,7 +219,11 @@ fn describe(size: usize, seed: u64, count: usize, fingerprint: &str) -> String {
 }
 
 /// Checks that `layer` was made on `suite` (the fingerprint names its maps and scenarios).
-pub fn check_suite(layer_path: &std::path::Path, file: &TrajectoryFile, suite: &SuiteInput) -> Result<()> {
+pub fn check_suite(
+    layer_path: &std::path::Path,
+    file: &TrajectoryFile,
+    suite: &SuiteInput,
+) -> Result<()> {
     let s = &file.suite;
     if s.fingerprint != suite.file.fingerprint {
         return Err(ViewError::OtherSuite {
@@ -277,7 +298,13 @@ pub fn build_scene(suite: &SuiteInput, layers: &[Layer], opts: &ViewOptions) -> 
             violation_count: violations.len(),
             violations: violations.into_iter().take(SHOWN_VIOLATIONS).collect(),
         });
-        metrics.push(report.episodes.into_iter().map(|m| (m.instance, m)).collect());
+        metrics.push(
+            report
+                .episodes
+                .into_iter()
+                .map(|m| (m.instance, m))
+                .collect(),
+        );
     }
     let mut n_uavs = 0;
     let mut instances = Vec::with_capacity(shown.len());
@@ -285,7 +312,8 @@ pub fn build_scene(suite: &SuiteInput, layers: &[Layer], opts: &ViewOptions) -> 
         let inst = &suite.instances[k];
         n_uavs = n_uavs.max(inst.n_uavs());
         let d = inst.dims();
-        let flat = |ps: &[pgl_env::Pos]| -> Vec<i32> { ps.iter().flat_map(|p| p.to_array()).collect() };
+        let flat =
+            |ps: &[pgl_env::Pos]| -> Vec<i32> { ps.iter().flat_map(|p| p.to_array()).collect() };
         let runs = layers
             .iter()
             .zip(&metrics)
@@ -305,7 +333,7 @@ pub fn build_scene(suite: &SuiteInput, layers: &[Layer], opts: &ViewOptions) -> 
             targets: flat(&inst.scenario.targets),
             reference: opts
                 .reference_paths
-                .then(|| inst.ref_paths.iter().map(|p| flat(p)).collect()),
+                .then(|| inst.ref_paths.iter().map(|p| delta3(&flat(p))).collect()),
             runs,
         });
     }
@@ -333,11 +361,7 @@ pub fn build_scene(suite: &SuiteInput, layers: &[Layer], opts: &ViewOptions) -> 
 
 /// One episode: raw and smoothed routes, lengths, and the validator's collisions (none when
 /// the validator could not replay the paths, e.g. a malformed file, which its violations say).
-fn run_scene(
-    ep: &pgl_env::EpisodeTrajectory,
-    m: Option<&EpisodeMetrics>,
-    q: usize,
-) -> RunScene {
+fn run_scene(ep: &pgl_env::EpisodeTrajectory, m: Option<&EpisodeMetrics>, q: usize) -> RunScene {
     let smoothed: Vec<Option<SmoothedPath>> = ep
         .paths
         .iter()
@@ -349,22 +373,32 @@ fn run_scene(
     RunScene {
         claimed: outcome_name(ep.outcome),
         outcome: outcome_name(m.map_or(ep.outcome, |m| m.outcome)),
-        steps: ep.paths.iter().map(Vec::len).max().unwrap_or(1).saturating_sub(1),
+        steps: ep
+            .paths
+            .iter()
+            .map(Vec::len)
+            .max()
+            .unwrap_or(1)
+            .saturating_sub(1),
         paths: ep
             .paths
             .iter()
-            .map(|p| p.iter().flatten().copied().collect())
+            .map(|p| delta3(&p.iter().flatten().copied().collect::<Vec<_>>()))
             .collect(),
         smooth: smoothed
             .iter()
             .map(|s| {
-                s.iter()
+                let h: Vec<i32> = s
+                    .iter()
                     .flat_map(|s| s.points.iter().flatten())
                     .map(|&c| (c * 100.0).round() as i32)
-                    .collect()
+                    .collect();
+                delta3(&h)
             })
             .collect(),
-        lengths: m.map_or_else(Vec::new, |m| m.path_lengths.iter().map(|&x| round2(x)).collect()),
+        lengths: m.map_or_else(Vec::new, |m| {
+            m.path_lengths.iter().map(|&x| round2(x)).collect()
+        }),
         smooth_lengths: smoothed
             .iter()
             .map(|s| s.as_ref().map_or(0.0, |s| round2(s.length())))

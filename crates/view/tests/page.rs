@@ -4,15 +4,19 @@
 //! instance out of range are refused with messages that name them.
 
 use pgl_env::{
-    AstarOptions, Dims, EpisodeTrajectory, Grid, Instance, Outcome, Pos, Scenario, Suite, SuiteFile,
-    TrajectoryFile,
+    AstarOptions, Dims, EpisodeTrajectory, Grid, Instance, Outcome, Pos, Scenario, Suite,
+    SuiteFile, TrajectoryFile,
 };
 use pgl_planners::{plan_suite, CbsConfig, Planner};
-use pgl_view::{build_scene, page_from_files, render, Layer, SuiteInput, ViewError, ViewOptions, ViewRequest};
+use pgl_view::{
+    build_scene, page_from_files, render, Layer, SuiteInput, ViewError, ViewOptions, ViewRequest,
+};
 
 /// The JSON blob of a page, parsed.
 fn blob(html: &str) -> serde_json::Value {
-    let start = html.find(r#"<script type="application/json" id="scene-data">"#).expect("a data element");
+    let start = html
+        .find(r#"<script type="application/json" id="scene-data">"#)
+        .expect("a data element");
     let body = &html[start..];
     let body = &body[body.find('>').unwrap() + 1..];
     let end = body.find("</script>").unwrap();
@@ -22,7 +26,14 @@ fn blob(html: &str) -> serde_json::Value {
 fn planned(size: usize, count: usize) -> (SuiteFile, Vec<Instance>, TrajectoryFile) {
     let suite = SuiteFile::generate(&Suite::new(size, 3, count)).unwrap();
     let inst = suite.to_instances().unwrap();
-    let (traj, _) = plan_suite(&suite, &inst, None, &Planner::Cbs(CbsConfig::default()), 200).unwrap();
+    let (traj, _) = plan_suite(
+        &suite,
+        &inst,
+        None,
+        &Planner::Cbs(CbsConfig::default()),
+        200,
+    )
+    .unwrap();
     (suite, inst, traj)
 }
 
@@ -53,8 +64,17 @@ fn a_page_holds_every_instance_with_the_files_routes_and_no_outside_reference() 
         let ep = &traj.episodes[k];
         let run = &i["runs"][0];
         for (u, p) in ep.paths.iter().enumerate() {
+            // Delta-coded: summing entries three apart gives the file's positions back.
+            let mut got: Vec<i64> = run["paths"][u]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_i64().unwrap())
+                .collect();
+            for j in 3..got.len() {
+                got[j] += got[j - 3];
+            }
             let flat: Vec<i64> = p.iter().flatten().map(|&c| c as i64).collect();
-            let got: Vec<i64> = run["paths"][u].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
             assert_eq!(got, flat);
             // The smoothed curve starts at the start, in hundredths of a voxel.
             assert_eq!(run["smooth"][u][0].as_i64().unwrap(), p[0][0] as i64 * 100);
@@ -113,12 +133,18 @@ fn collisions_are_the_validators_located_findings_and_a_false_claim_shows() {
     assert_eq!((run.claimed, run.outcome), ("success", "collision"));
     let c = &run.collisions[0];
     assert_eq!((c.t, &c.uavs[..], c.at), (3, &[0, 1][..], [2, 0, 0]));
-    assert_eq!(c.text, "vertex collision of UAVs 0 and 1 at step 3 in [2, 0, 0]");
+    assert_eq!(
+        c.text,
+        "vertex collision of UAVs 0 and 1 at step 3 in [2, 0, 0]"
+    );
     assert!(scene.files[0].violation_count >= 1);
     assert!(scene.files[0].violations[0].contains("claimed outcome success"));
     // The page carries it through.
     let d = blob(&render(&scene));
-    assert_eq!(d["instances"][0]["runs"][0]["collisions"][0]["kind"], "vertex");
+    assert_eq!(
+        d["instances"][0]["runs"][0]["collisions"][0]["kind"],
+        "vertex"
+    );
 }
 
 #[test]
@@ -136,7 +162,10 @@ fn another_suites_file_and_an_instance_out_of_range_are_refused() {
     let e = page_from_files(&req).unwrap_err();
     assert!(matches!(e, ViewError::OtherSuite { .. }), "{e}");
     let msg = e.to_string();
-    assert!(msg.contains("other.json was made on suite 12³ seed 3") && msg.contains("not on"), "{msg}");
+    assert!(
+        msg.contains("other.json was made on suite 12³ seed 3") && msg.contains("not on"),
+        "{msg}"
+    );
 
     let (_, _, own) = planned(10, 2);
     own.write(&dir.path().join("own.json")).unwrap();
@@ -149,12 +178,19 @@ fn another_suites_file_and_an_instance_out_of_range_are_refused() {
         ..req.clone()
     })
     .unwrap_err();
-    assert!(e.to_string().contains("--instance 5 is not an instance of") && e.to_string().contains("which has 2 (0 to 1)"), "{e}");
+    assert!(
+        e.to_string().contains("--instance 5 is not an instance of")
+            && e.to_string().contains("which has 2 (0 to 1)"),
+        "{e}"
+    );
 
     let e = page_from_files(&ViewRequest {
         trajectories: vec![dir.path().join("missing.json")],
         ..req
     })
     .unwrap_err();
-    assert!(matches!(e, ViewError::Io { .. }) && e.to_string().contains("missing.json"), "{e}");
+    assert!(
+        matches!(e, ViewError::Io { .. }) && e.to_string().contains("missing.json"),
+        "{e}"
+    );
 }

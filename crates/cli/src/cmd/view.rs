@@ -94,7 +94,11 @@ pub fn run(args: ViewArgs) -> anyhow::Result<()> {
 }
 
 /// The page of a run directory's checkpoint (and any extra files made on its suite).
-fn run_page(dir: &std::path::Path, args: &ViewArgs, options: &ViewOptions) -> anyhow::Result<String> {
+fn run_page(
+    dir: &std::path::Path,
+    args: &ViewArgs,
+    options: &ViewOptions,
+) -> anyhow::Result<String> {
     let (ck, note) = pick(dir, args.which)?;
     let (suite_file, instances, name) = match &args.suite {
         Some(path) => {
@@ -129,9 +133,8 @@ fn run_page(dir: &std::path::Path, args: &ViewArgs, options: &ViewOptions) -> an
         .collect::<Result<Vec<_>, _>>()?;
     eprintln!("evaluating {note}");
     let suite_ref: SuiteRef = suite_file.suite_ref();
-    let (r, file) =
-        pgl_learn::evaluate::evaluate_checkpoint_on(&ck, instances.clone(), suite_ref)
-            .with_context(|| format!("evaluating {}", ck.display()))?;
+    let (r, file) = pgl_learn::evaluate::evaluate_checkpoint_on(&ck, instances.clone(), suite_ref)
+        .with_context(|| format!("evaluating {}", ck.display()))?;
     eprintln!(
         "{} episodes: success {:.1}%, collision {:.1}%, timeout {:.1}%",
         r.episodes,

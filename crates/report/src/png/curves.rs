@@ -17,7 +17,9 @@ pub const CURVE_SIZE: (u32, u32) = (1200, 700);
 fn padded(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = vals
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
@@ -85,11 +87,23 @@ pub fn curve_png(
         for (i, b) in bands.iter().enumerate() {
             let colour = hex(PALETTE[i % PALETTE.len()]);
             if b.seeds > 1 {
-                let upper = b.steps.iter().zip(b.mean.iter().zip(&b.std)).map(|(&s, (m, sd))| (s, scaled(m + sd)));
-                let lower = b.steps.iter().zip(b.mean.iter().zip(&b.std)).rev().map(|(&s, (m, sd))| (s, scaled(m - sd)));
+                let upper = b
+                    .steps
+                    .iter()
+                    .zip(b.mean.iter().zip(&b.std))
+                    .map(|(&s, (m, sd))| (s, scaled(m + sd)));
+                let lower = b
+                    .steps
+                    .iter()
+                    .zip(b.mean.iter().zip(&b.std))
+                    .rev()
+                    .map(|(&s, (m, sd))| (s, scaled(m - sd)));
                 let area: Vec<(f64, f64)> = upper.chain(lower).collect();
                 chart
-                    .draw_series(std::iter::once(Polygon::new(area, colour.mix(0.2).filled())))
+                    .draw_series(std::iter::once(Polygon::new(
+                        area,
+                        colour.mix(0.2).filled(),
+                    )))
                     .map_err(&err)?;
             }
             let line = b.steps.iter().zip(&b.mean).map(|(&s, &m)| (s, scaled(m)));
@@ -98,7 +112,10 @@ pub fn curve_png(
                 .map_err(&err)?;
             let ly = 70 + 30 * i as i32;
             legend
-                .draw(&PathElement::new(vec![(10, ly), (42, ly)], colour.stroke_width(4)))
+                .draw(&PathElement::new(
+                    vec![(10, ly), (42, ly)],
+                    colour.stroke_width(4),
+                ))
                 .map_err(&err)?;
             let seeds = if b.seeds == 1 { "seed" } else { "seeds" };
             legend
@@ -112,7 +129,11 @@ pub fn curve_png(
         if bands.iter().any(|b| b.seeds > 1) {
             let ly = 70 + 30 * bands.len() as i32 + 10;
             legend
-                .draw(&Text::new("band: ±1 std over seeds", (10, ly), (SANS, 15).into_font().color(&RGBColor(90, 90, 90))))
+                .draw(&Text::new(
+                    "band: ±1 std over seeds",
+                    (10, ly),
+                    (SANS, 15).into_font().color(&RGBColor(90, 90, 90)),
+                ))
                 .map_err(&err)?;
         }
         root.present().map_err(&err)?;
@@ -133,18 +154,43 @@ mod tests {
     #[test]
     fn curves_are_a_decodable_png_with_bands_in_the_algorithm_colours() {
         let steps: Vec<f64> = (0..20).map(|k| 200.0 * k as f64).collect();
-        let rise = |a: f64| steps.iter().map(|s| (s / 4000.0 * a).min(1.0)).collect::<Vec<_>>();
-        let a = Band::from_curves("PGL-QMIX", &[c(&steps, &rise(1.0)), c(&steps, &rise(0.6))]).unwrap();
+        let rise = |a: f64| {
+            steps
+                .iter()
+                .map(|s| (s / 4000.0 * a).min(1.0))
+                .collect::<Vec<_>>()
+        };
+        let a =
+            Band::from_curves("PGL-QMIX", &[c(&steps, &rise(1.0)), c(&steps, &rise(0.6))]).unwrap();
         let b = Band::from_curves("VDN", &[c(&steps, &rise(0.3))]).unwrap();
-        let bytes = curve_png(&[a, b], "Evaluation success", "success rate (%)", 100.0, Some((0.0, 100.0))).unwrap();
+        let bytes = curve_png(
+            &[a, b],
+            "Evaluation success",
+            "success rate (%)",
+            100.0,
+            Some((0.0, 100.0)),
+        )
+        .unwrap();
         let (w, h, rgb) = decode(&bytes);
         assert_eq!((w, h), CURVE_SIZE);
-        assert!(non_white(&rgb) > 20_000, "{} non-white pixels", non_white(&rgb));
+        assert!(
+            non_white(&rgb) > 20_000,
+            "{} non-white pixels",
+            non_white(&rgb)
+        );
         // The mean lines in the palette's first two colours, the band a light tint of the first.
         let blue = [0x1f, 0x77, 0xb4];
-        assert!(count_near(&rgb, blue, 12) > 500, "{}", count_near(&rgb, blue, 12));
+        assert!(
+            count_near(&rgb, blue, 12) > 500,
+            "{}",
+            count_near(&rgb, blue, 12)
+        );
         assert!(count_near(&rgb, [0xff, 0x7f, 0x0e], 12) > 500);
         let tint = [0xd2, 0xe4, 0xf0]; // 20% of #1f77b4 over white
-        assert!(count_near(&rgb, tint, 12) > 2_000, "{}", count_near(&rgb, tint, 12));
+        assert!(
+            count_near(&rgb, tint, 12) > 2_000,
+            "{}",
+            count_near(&rgb, tint, 12)
+        );
     }
 }

@@ -43,13 +43,19 @@ impl Iso {
                 if c & 4 == 4 { n[2] } else { 0.0 },
             ])
         });
-        let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
+        let (mut lo, mut hi) = (
+            (f64::INFINITY, f64::INFINITY),
+            (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        );
         for (u, v) in corners {
             lo = (lo.0.min(u), lo.1.min(v));
             hi = (hi.0.max(u), hi.1.max(v));
         }
         let scale = ((x1 - x0) / (hi.0 - lo.0)).min((y1 - y0) / (hi.1 - lo.1));
-        let pad = ((x1 - x0 - scale * (hi.0 - lo.0)) / 2.0, (y1 - y0 - scale * (hi.1 - lo.1)) / 2.0);
+        let pad = (
+            (x1 - x0 - scale * (hi.0 - lo.0)) / 2.0,
+            (y1 - y0 - scale * (hi.1 - lo.1)) / 2.0,
+        );
         Self {
             scale,
             offset: (x0 + pad.0 - scale * lo.0, y0 + pad.1 - scale * lo.1),
@@ -77,19 +83,46 @@ fn voxel_faces(grid: &Grid, p: Pos, iso: &Iso, out: &mut Vec<(f64, Item)>) {
     let (x, y, z) = (p.x as f64, p.y as f64, p.z as f64);
     let key = x + y + z + 1.5;
     let mut face = |corners: [[f64; 3]; 4], c: (u8, u8, u8)| {
-        out.push((key, Item::Face(corners.map(|q| iso.px(q)), RGBAColor(c.0, c.1, c.2, 0.62))));
+        out.push((
+            key,
+            Item::Face(corners.map(|q| iso.px(q)), RGBAColor(c.0, c.1, c.2, 0.62)),
+        ));
     };
     if free(Pos::new(p.x, p.y, p.z + 1)) {
         let t = z + 1.0;
-        face([[x, y, t], [x + 1.0, y, t], [x + 1.0, y + 1.0, t], [x, y + 1.0, t]], (176, 184, 198));
+        face(
+            [
+                [x, y, t],
+                [x + 1.0, y, t],
+                [x + 1.0, y + 1.0, t],
+                [x, y + 1.0, t],
+            ],
+            (176, 184, 198),
+        );
     }
     if free(Pos::new(p.x + 1, p.y, p.z)) {
         let s = x + 1.0;
-        face([[s, y, z], [s, y + 1.0, z], [s, y + 1.0, z + 1.0], [s, y, z + 1.0]], (128, 136, 152));
+        face(
+            [
+                [s, y, z],
+                [s, y + 1.0, z],
+                [s, y + 1.0, z + 1.0],
+                [s, y, z + 1.0],
+            ],
+            (128, 136, 152),
+        );
     }
     if free(Pos::new(p.x, p.y + 1, p.z)) {
         let s = y + 1.0;
-        face([[x, s, z], [x + 1.0, s, z], [x + 1.0, s, z + 1.0], [x, s, z + 1.0]], (100, 108, 124));
+        face(
+            [
+                [x, s, z],
+                [x + 1.0, s, z],
+                [x + 1.0, s, z + 1.0],
+                [x, s, z + 1.0],
+            ],
+            (100, 108, 124),
+        );
     }
 }
 
@@ -124,28 +157,48 @@ pub fn iso_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<Vec
 
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.draw(&Text::new(title.to_string(), (40, 18), (SANS, 24))).map_err(&err)?;
-        // The ground and the grid's box, under everything.
-        let ground = [[0.0, 0.0, 0.0], [n[0], 0.0, 0.0], [n[0], n[1], 0.0], [0.0, n[1], 0.0]];
-        root.draw(&Polygon::new(ground.map(|p| iso.px(p)).to_vec(), RGBColor(236, 238, 242).filled()))
+        root.draw(&Text::new(title.to_string(), (40, 18), (SANS, 24)))
             .map_err(&err)?;
+        // The ground and the grid's box, under everything.
+        let ground = [
+            [0.0, 0.0, 0.0],
+            [n[0], 0.0, 0.0],
+            [n[0], n[1], 0.0],
+            [0.0, n[1], 0.0],
+        ];
+        root.draw(&Polygon::new(
+            ground.map(|p| iso.px(p)).to_vec(),
+            RGBColor(236, 238, 242).filled(),
+        ))
+        .map_err(&err)?;
         let edge = RGBColor(170, 175, 185);
         for c in 0..8u32 {
             for bit in [1u32, 2, 4] {
                 if c & bit == 0 {
-                    let corner = |c: u32| [0, 1, 2].map(|a| if c & (1 << a) != 0 { n[a] } else { 0.0 });
-                    root.draw(&PathElement::new(vec![iso.px(corner(c)), iso.px(corner(c | bit))], edge.stroke_width(1)))
-                        .map_err(&err)?;
+                    let corner =
+                        |c: u32| [0, 1, 2].map(|a| if c & (1 << a) != 0 { n[a] } else { 0.0 });
+                    root.draw(&PathElement::new(
+                        vec![iso.px(corner(c)), iso.px(corner(c | bit))],
+                        edge.stroke_width(1),
+                    ))
+                    .map_err(&err)?;
                 }
             }
         }
-        for (label, p) in [("x", [n[0] + 1.5, 0.0, 0.0]), ("y", [0.0, n[1] + 1.5, 0.0]), ("z", [0.0, 0.0, n[2] + 1.0])] {
-            root.draw(&Text::new(label, iso.px(p), (SANS, 18))).map_err(&err)?;
+        for (label, p) in [
+            ("x", [n[0] + 1.5, 0.0, 0.0]),
+            ("y", [0.0, n[1] + 1.5, 0.0]),
+            ("z", [0.0, 0.0, n[2] + 1.0]),
+        ] {
+            root.draw(&Text::new(label, iso.px(p), (SANS, 18)))
+                .map_err(&err)?;
         }
         for (_, item) in &items {
             match item {
                 Item::Face(c, colour) => root.draw(&Polygon::new(c.to_vec(), colour.filled())),
-                Item::Segment(a, b, colour) => root.draw(&PathElement::new(vec![*a, *b], colour.stroke_width(3))),
+                Item::Segment(a, b, colour) => {
+                    root.draw(&PathElement::new(vec![*a, *b], colour.stroke_width(3)))
+                }
             }
             .map_err(&err)?;
         }
@@ -154,17 +207,32 @@ pub fn iso_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<Vec
             let colour = hex(PALETTE[i % PALETTE.len()]);
             if let Some(&s) = r.raw.first() {
                 let c = iso.px(centre(s));
-                root.draw(&Circle::new(c, m, WHITE.filled())).map_err(&err)?;
-                root.draw(&Circle::new(c, m, colour.stroke_width(2))).map_err(&err)?;
+                root.draw(&Circle::new(c, m, WHITE.filled()))
+                    .map_err(&err)?;
+                root.draw(&Circle::new(c, m, colour.stroke_width(2)))
+                    .map_err(&err)?;
             }
             if let Some(t) = r.target.or(r.raw.last().copied()) {
                 let (x, y) = iso.px(centre(t));
-                root.draw(&Rectangle::new([(x - m, y - m), (x + m, y + m)], colour.filled())).map_err(&err)?;
+                root.draw(&Rectangle::new(
+                    [(x - m, y - m), (x + m, y + m)],
+                    colour.filled(),
+                ))
+                .map_err(&err)?;
             }
             let (row, col) = ((i / LEGEND_COLUMNS) as i32, (i % LEGEND_COLUMNS) as i32);
             let (lx, ly) = (40 + col * 260, legend_top as i32 + 26 * row);
-            root.draw(&PathElement::new(vec![(lx, ly), (lx + 28, ly)], colour.stroke_width(4))).map_err(&err)?;
-            root.draw(&Text::new(format!("UAV {i}"), (lx + 36, ly - 9), (SANS, 16))).map_err(&err)?;
+            root.draw(&PathElement::new(
+                vec![(lx, ly), (lx + 28, ly)],
+                colour.stroke_width(4),
+            ))
+            .map_err(&err)?;
+            root.draw(&Text::new(
+                format!("UAV {i}"),
+                (lx + 36, ly - 9),
+                (SANS, 16),
+            ))
+            .map_err(&err)?;
         }
         root.draw(&Text::new(
             "isometric view; ○ start, ■ target, lines: cubic B-spline routes; grey: obstacle voxels (translucent)",
@@ -193,15 +261,29 @@ mod tests {
             }
         }
         let route: Vec<Pos> = (0..10).map(|y| Pos::new(8, y, 3)).collect();
-        let f: Vec<[f64; 3]> = route.iter().map(|p| [p.x as f64, p.y as f64, p.z as f64]).collect();
+        let f: Vec<[f64; 3]> = route
+            .iter()
+            .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+            .collect();
         let sm = SmoothedPath::from_route(&f, 8).unwrap();
-        let views = [RouteView { raw: &route, smoothed: &sm, target: Some(Pos::new(8, 9, 3)) }];
+        let views = [RouteView {
+            raw: &route,
+            smoothed: &sm,
+            target: Some(Pos::new(8, 9, 3)),
+        }];
         let (w, h, rgb) = decode(&iso_png(&g, &views, "instance 0").unwrap());
         assert_eq!((w, h), ISO_SIZE);
         assert!(non_white(&rgb) > 50_000, "{}", non_white(&rgb));
-        assert!(count_near(&rgb, [0x1f, 0x77, 0xb4], 12) > 300, "{}", count_near(&rgb, [0x1f, 0x77, 0xb4], 12));
+        assert!(
+            count_near(&rgb, [0x1f, 0x77, 0xb4], 12) > 300,
+            "{}",
+            count_near(&rgb, [0x1f, 0x77, 0xb4], 12)
+        );
         // Translucent obstacle faces: bluish greys darker than the ground.
-        let faces = rgb.chunks(3).filter(|p| p[2] > p[0] && p[0] > 110 && p[0] < 215 && p[2] - p[0] < 40).count();
+        let faces = rgb
+            .chunks(3)
+            .filter(|p| p[2] > p[0] && p[0] > 110 && p[0] < 215 && p[2] - p[0] < 40)
+            .count();
         assert!(faces > 2_000, "{faces} face pixels");
     }
 

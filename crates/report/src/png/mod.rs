@@ -27,11 +27,14 @@ pub(crate) const SANS: &str = "sans-serif";
 /// Registers [`FONT`] with plotters once per process.
 pub(crate) fn ensure_font() -> Result<()> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| plotters::style::register_font(SANS, FontStyle::Normal, FONT).is_ok());
+    let ok =
+        *ONCE.get_or_init(|| plotters::style::register_font(SANS, FontStyle::Normal, FONT).is_ok());
     if ok {
         Ok(())
     } else {
-        Err(ReportError::Figure("the embedded DejaVu Sans font does not parse".into()))
+        Err(ReportError::Figure(
+            "the embedded DejaVu Sans font does not parse".into(),
+        ))
     }
 }
 
@@ -88,7 +91,12 @@ pub(crate) mod test_util {
     /// Pixels within `tol` (sum of channel differences) of `c`.
     pub fn count_near(rgb: &[u8], c: [u8; 3], tol: i32) -> usize {
         rgb.chunks(3)
-            .filter(|p| (0..3).map(|i| (p[i] as i32 - c[i] as i32).abs()).sum::<i32>() <= tol)
+            .filter(|p| {
+                (0..3)
+                    .map(|i| (p[i] as i32 - c[i] as i32).abs())
+                    .sum::<i32>()
+                    <= tol
+            })
             .count()
     }
 

@@ -65,11 +65,18 @@ fn panel(
         count[p[0] as usize + d.nx * p[across] as usize] += 1;
     }
     let depth = n[depth_axis].max(1) as f64;
-    let cells = count.iter().enumerate().filter(|(_, &c)| c > 0).map(|(k, &c)| {
-        let (x, r) = ((k % d.nx) as f64, (k / d.nx) as f64);
-        let shade = 0.25 + 0.65 * c as f64 / depth;
-        Rectangle::new([(x, r), (x + 1.0, r + 1.0)], RGBColor(64, 64, 64).mix(shade).filled())
-    });
+    let cells = count
+        .iter()
+        .enumerate()
+        .filter(|(_, &c)| c > 0)
+        .map(|(k, &c)| {
+            let (x, r) = ((k % d.nx) as f64, (k / d.nx) as f64);
+            let shade = 0.25 + 0.65 * c as f64 / depth;
+            Rectangle::new(
+                [(x, r), (x + 1.0, r + 1.0)],
+                RGBColor(64, 64, 64).mix(shade).filled(),
+            )
+        });
     chart.draw_series(cells).map_err(&err)?;
     let at = |p: [f64; 3]| (p[0] + 0.5, p[across] + 0.5);
     let marker = (area.dim_in_pixel().1 as f64 / rows.max(1) as f64 * 0.3).clamp(3.0, 8.0) as i32;
@@ -77,7 +84,12 @@ fn panel(
         let colour = hex(PALETTE[i % PALETTE.len()]);
         let raw: Vec<(f64, f64)> = r.raw.iter().map(|&p| at(f3(p))).collect();
         chart
-            .draw_series(DashedLineSeries::new(raw.clone(), 6, 5, colour.mix(0.75).stroke_width(2)))
+            .draw_series(DashedLineSeries::new(
+                raw.clone(),
+                6,
+                5,
+                colour.mix(0.75).stroke_width(2),
+            ))
             .map_err(&err)?;
         let smooth = r.smoothed.points.iter().map(|&p| at(p));
         chart
@@ -94,14 +106,20 @@ fn panel(
         let end = r.raw.last().copied();
         if let Some(t) = r.target.or(end) {
             chart
-                .draw_series(std::iter::once(EmptyElement::at(at(f3(t)))
-                    + Rectangle::new([(-marker, -marker), (marker, marker)], colour.filled())))
+                .draw_series(std::iter::once(
+                    EmptyElement::at(at(f3(t)))
+                        + Rectangle::new([(-marker, -marker), (marker, marker)], colour.filled()),
+                ))
                 .map_err(&err)?;
         }
         if let (Some(e), Some(t)) = (end, r.target) {
             if e != t {
                 chart
-                    .draw_series(std::iter::once(Cross::new(at(f3(e)), marker + 2, colour.stroke_width(3))))
+                    .draw_series(std::iter::once(Cross::new(
+                        at(f3(e)),
+                        marker + 2,
+                        colour.stroke_width(3),
+                    )))
                     .map_err(&err)?;
             }
         }
@@ -113,7 +131,10 @@ fn panel(
 pub fn routes_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<Vec<u8>> {
     ensure_font()?;
     if routes.len() > 200 {
-        return Err(ReportError::Figure(format!("{} routes are too many for one figure", routes.len())));
+        return Err(ReportError::Figure(format!(
+            "{} routes are too many for one figure",
+            routes.len()
+        )));
     }
     let (w, h) = (ROUTES_WIDTH, routes_height(routes.len()));
     let mut buf = canvas(w, h);
@@ -129,7 +150,10 @@ pub fn routes_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<
             let colour = hex(PALETTE[i % PALETTE.len()]);
             let y = 18 + (LINE_H * i as u32) as i32;
             legend
-                .draw(&PathElement::new(vec![(50, y), (80, y)], colour.stroke_width(4)))
+                .draw(&PathElement::new(
+                    vec![(50, y), (80, y)],
+                    colour.stroke_width(4),
+                ))
                 .map_err(&err)?;
             let raw: Vec<[f64; 3]> = r.raw.iter().map(|&p| f3(p)).collect();
             legend
@@ -173,13 +197,20 @@ mod tests {
         let route: Vec<Pos> = (0..10).map(|x| Pos::new(x, 1, 2)).collect();
         let f: Vec<[f64; 3]> = route.iter().map(|&p| f3(p)).collect();
         let sm = SmoothedPath::from_route(&f, 8).unwrap();
-        let views = [RouteView { raw: &route, smoothed: &sm, target: Some(Pos::new(9, 1, 2)) }];
+        let views = [RouteView {
+            raw: &route,
+            smoothed: &sm,
+            target: Some(Pos::new(9, 1, 2)),
+        }];
         let (w, h, rgb) = decode(&routes_png(&g, &views, "episode 0").unwrap());
         assert_eq!((w, h), (ROUTES_WIDTH, routes_height(1)));
         assert!(non_white(&rgb) > 10_000);
         assert!(count_near(&rgb, [0x1f, 0x77, 0xb4], 12) > 300);
         // The obstacle column: grey cells in both panels.
-        let grey = rgb.chunks(3).filter(|p| p[0] == p[1] && p[1] == p[2] && p[0] > 60 && p[0] < 200).count();
+        let grey = rgb
+            .chunks(3)
+            .filter(|p| p[0] == p[1] && p[1] == p[2] && p[0] > 60 && p[0] < 200)
+            .count();
         assert!(grey > 1_000, "{grey} grey pixels");
     }
 }
