@@ -14,6 +14,7 @@ out="${BROWSER_CHECK_OUT:-$root/target/browser_check}"
 PLAYWRIGHT_VERSION=1.66.0
 PNGJS_VERSION=7.0.0
 
+echo "== browser check of pglqmix view (scripts/browser_check.sh)"
 skip() { echo "skipped: browser check: $*"; exit 0; }
 
 chromium="${CHROMIUM:-/usr/bin/chromium}"
