@@ -46,7 +46,7 @@ impl ReportOutput {
     }
 
     fn table(&mut self, out: &Path, stem: &str, t: &Table) -> Result<()> {
-        self.write(out, &format!("{stem}.csv"), &t.to_csv())
+        self.write(out, &format!("{stem}.csv"), t.to_csv())
     }
 }
 
