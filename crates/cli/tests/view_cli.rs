@@ -212,33 +212,11 @@ fn view_errors_name_the_file_the_instance_and_what_is_allowed() {
     }
 }
 
-/// A 64-step run on 6³ with one UAV (as run_cli.rs's TINY): well under a second.
-const TINY: &str = "grid = 6
-seed = 3
-total_steps = 32
-buffer_episodes = 50
-batch_episodes = 4
-updates_per_episode = 1.0
-eval_interval = 16
-eval_count = 4
-lstm_hidden = 8
-fc_hidden = 8
-gru_hidden = 8
-
-[env]
-max_steps = 10
-train_pool_size = 4
-
-[env.world.scenario]
-n_uavs = 1
-min_start_target_dist = 3.0
-";
-
 #[test]
 fn view_of_a_run_directory_evaluates_its_checkpoint_on_its_suite() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    std::fs::write(dir.join("tiny.toml"), TINY).unwrap();
+    std::fs::write(dir.join("tiny.toml"), TINY_RUN).unwrap();
     assert_ok(&pglqmix(
         &["train", "--config", "tiny.toml", "--out", "run", "--quiet"],
         dir,

@@ -158,19 +158,23 @@ fn padded_range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Learning curves: one line per band (mean) with a shaded ±1 std area; `y_scale` multiplies
-/// values for display (100 for success rates in %). `y_range` fixes the displayed range (e.g.
-/// 0–100% for rates, so a band never suggests a rate above 100%); values are clipped into it.
-/// Without it the range covers the bands, padded by 5%.
-pub fn curve_plot(
+/// The axes of a curve figure (SVG here, PNG in [`crate::png::curves`]).
+pub(crate) struct CurveRanges {
+    /// Env steps shown: the bands' steps padded by 5%, from 0 at the lowest.
+    pub x: (f64, f64),
+    /// Values shown (after `y_scale`).
+    pub y: (f64, f64),
+    /// Displayed values are clamped into this range.
+    pub clip: (f64, f64),
+}
+
+/// [`CurveRanges`] of `bands`: with `y_range`, that range padded by 2% (values clipped into
+/// it); without, mean ± std of every band, padded by 5%.
+pub(crate) fn curve_ranges(
     bands: &[Band],
-    title: &str,
-    y_label: &str,
     y_scale: f64,
     y_range: Option<(f64, f64)>,
-) -> String {
-    let (w, h) = (760.0, 440.0);
-    let mut svg = Svg::new(w, h);
+) -> CurveRanges {
     let x = padded_range(bands.iter().flat_map(|b| b.steps.iter().copied()));
     let (y, clip) = match y_range {
         Some((lo, hi)) => {
@@ -188,13 +192,34 @@ pub fn curve_plot(
             (y, (f64::NEG_INFINITY, f64::INFINITY))
         }
     };
+    CurveRanges {
+        x: (x.0.max(0.0).min(x.1 - 1e-9), x.1),
+        y,
+        clip,
+    }
+}
+
+/// Learning curves: one line per band (mean) with a shaded ±1 std area; `y_scale` multiplies
+/// values for display (100 for success rates in %). `y_range` fixes the displayed range (e.g.
+/// 0–100% for rates, so a band never suggests a rate above 100%); values are clipped into it.
+/// Without it the range covers the bands, padded by 5%.
+pub fn curve_plot(
+    bands: &[Band],
+    title: &str,
+    y_label: &str,
+    y_scale: f64,
+    y_range: Option<(f64, f64)>,
+) -> String {
+    let (w, h) = (760.0, 440.0);
+    let mut svg = Svg::new(w, h);
+    let CurveRanges { x, y, clip } = curve_ranges(bands, y_scale, y_range);
     let y_scale_clip = |v: f64| (v * y_scale).clamp(clip.0, clip.1);
     let f = Frame {
         left: 70.0,
         top: 40.0,
         width: w - 70.0 - 170.0,
         height: h - 40.0 - 60.0,
-        x: (x.0.max(0.0).min(x.1 - 1e-9), x.1),
+        x,
         y,
     };
     svg.text(w / 2.0 - 50.0, 24.0, 15.0, "middle", 0.0, title);

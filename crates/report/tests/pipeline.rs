@@ -51,6 +51,16 @@ fn astar_file(
     TrajectoryFile::new(file.suite_ref(), algo, episodes)
 }
 
+/// Decodes a PNG file whole (the frame must be complete) and returns its size.
+fn png_size(path: &Path) -> (u32, u32) {
+    let dec = png::Decoder::new(std::io::BufReader::new(fs::File::open(path).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size()];
+    let info = r.next_frame(&mut buf).unwrap();
+    assert!(buf.iter().any(|&b| b != 255), "{} is blank", path.display());
+    (info.width, info.height)
+}
+
 #[test]
 fn paths_report_on_an_exported_suite() {
     let dir = tempfile::tempdir().unwrap();
@@ -72,7 +82,7 @@ fn paths_report_on_an_exported_suite() {
     };
     let o = paths_report(&req).unwrap();
     assert!(o.markdown.contains("Optimality gap against CBS"));
-    assert_eq!(o.files.len(), 7);
+    assert_eq!(o.files.len(), 11);
     for name in [
         "paths.md",
         "table4_smoothed.csv",
@@ -83,6 +93,13 @@ fn paths_report_on_an_exported_suite() {
         "episode1_cbs.svg",
     ] {
         assert!(out.join(name).is_file(), "{name} missing");
+    }
+    // Every projection also as PNG, and an isometric still per algorithm.
+    for algo in ["qmix", "cbs"] {
+        let (w, _) = png_size(&out.join(format!("episode1_{algo}.png")));
+        assert_eq!(w, pgl_report::png::routes::ROUTES_WIDTH);
+        let size = png_size(&out.join(format!("episode1_{algo}_iso.png")));
+        assert_eq!(size, pgl_report::png::iso::ISO_SIZE);
     }
     // Same routes, two waits at the start per UAV: flight length ratio exactly 1, sum of
     // costs ratio (Σ (L_i + 2)) / Σ L_i.
@@ -252,6 +269,12 @@ fn curves_report_on_run_directories() {
         "success_20.svg",
     ] {
         assert!(out.join(name).is_file(), "{name} missing");
+    }
+    for name in ["reward_20.png", "success_20.png"] {
+        assert_eq!(
+            png_size(&out.join(name)),
+            pgl_report::png::curves::CURVE_SIZE
+        );
     }
     // Success s/10⁴ first reaches 0.8 at 8,000 steps in every run.
     assert!(

@@ -1,7 +1,7 @@
 //! What the reliability tests of the `pglqmix` binary share (suite_cli.rs, validate_cli.rs,
-//! plan_cli.rs, report_cli.rs): running the binary in a directory, a small exported suite, a
-//! suite edit that keeps the fingerprint valid (so that only the invariant under test is
-//! broken), and the shape of a clean failure.
+//! plan_cli.rs, report_cli.rs, view_cli.rs, run_cli.rs): running the binary in a directory, a
+//! small exported suite, a suite edit that keeps the fingerprint valid (so that only the
+//! invariant under test is broken), the shape of a clean failure, and a tiny training config.
 
 #![allow(dead_code)] // each test file uses a part
 
@@ -82,3 +82,26 @@ pub fn refingerprint(file: &mut SuiteFile) {
         .collect();
     file.fingerprint = pgl_env::fingerprint(&insts);
 }
+
+/// A training run of 64 env steps on 6³ with one UAV and tiny networks, evaluated every 16
+/// steps on 4 maps (a fraction of a second; run_cli.rs, view_cli.rs).
+pub const TINY_RUN: &str = "grid = 6
+seed = 3
+total_steps = 64
+buffer_episodes = 50
+batch_episodes = 4
+updates_per_episode = 1.0
+eval_interval = 16
+eval_count = 4
+lstm_hidden = 8
+fc_hidden = 8
+gru_hidden = 8
+
+[env]
+max_steps = 10
+train_pool_size = 4
+
+[env.world.scenario]
+n_uavs = 1
+min_start_target_dist = 3.0
+";

@@ -7,28 +7,11 @@ use plotters::prelude::*;
 
 use super::{canvas, encode, ensure_font, hex, plot_err, SANS};
 use crate::error::Result;
-use crate::plots::Band;
+use crate::plots::{curve_ranges, Band, CurveRanges};
 use crate::svg::{tick_label, PALETTE};
 
 /// Size of a curve figure in pixels.
 pub const CURVE_SIZE: (u32, u32) = (1200, 700);
-
-/// Range of finite values, padded by 5% (a flat range is widened by 1).
-fn padded(vals: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = vals
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    if hi - lo < 1e-12 {
-        return (lo - 0.5, hi + 0.5);
-    }
-    let pad = 0.05 * (hi - lo);
-    (lo - pad, hi + pad)
-}
 
 /// The curves of `bands` as a PNG: `y_scale` multiplies values for display (100 for rates in
 /// %), `y_range` fixes the axis (values are clipped into it), as in the SVG.
@@ -43,24 +26,7 @@ pub fn curve_png(
     let (w, h) = CURVE_SIZE;
     let mut buf = canvas(w, h);
     let err = plot_err(title);
-    let x = padded(bands.iter().flat_map(|b| b.steps.iter().copied()));
-    let x = (x.0.max(0.0).min(x.1 - 1e-9), x.1);
-    let (y, clip) = match y_range {
-        Some((lo, hi)) => {
-            let pad = 0.02 * (hi - lo);
-            ((lo - pad, hi + pad), (lo, hi))
-        }
-        None => (
-            padded(bands.iter().flat_map(|b| {
-                b.mean
-                    .iter()
-                    .zip(&b.std)
-                    .flat_map(|(m, s)| [(m - s) * y_scale, (m + s) * y_scale])
-                    .collect::<Vec<_>>()
-            })),
-            (f64::NEG_INFINITY, f64::INFINITY),
-        ),
-    };
+    let CurveRanges { x, y, clip } = curve_ranges(bands, y_scale, y_range);
     let scaled = |v: f64| (v * y_scale).clamp(clip.0, clip.1);
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
