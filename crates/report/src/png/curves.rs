@@ -5,7 +5,7 @@
 
 use plotters::prelude::*;
 
-use super::{canvas, encode, ensure_font, hex, plot_err, SANS};
+use super::{canvas, encode, ensure_font, hex, key_note, plot_err, SANS};
 use crate::error::Result;
 use crate::plots::{curve_ranges, Band, CurveRanges};
 use crate::svg::{tick_label, PALETTE};
@@ -94,13 +94,7 @@ pub fn curve_png(
         }
         if bands.iter().any(|b| b.seeds > 1) {
             let ly = 70 + 30 * bands.len() as i32 + 10;
-            legend
-                .draw(&Text::new(
-                    "band: ±1 std over seeds",
-                    (10, ly),
-                    (SANS, 15).into_font().color(&RGBColor(90, 90, 90)),
-                ))
-                .map_err(&err)?;
+            key_note(&legend, "band: ±1 std over seeds", (10, ly))?;
         }
         root.present().map_err(&err)?;
     }

@@ -11,7 +11,7 @@
 use pgl_env::{Grid, Pos};
 use plotters::prelude::*;
 
-use super::{canvas, encode, ensure_font, hex, plot_err, SANS};
+use super::{canvas, encode, ensure_font, hex, key_note, plot_err, SANS};
 use crate::error::Result;
 use crate::plots::RouteView;
 use crate::svg::PALETTE;
@@ -234,12 +234,11 @@ pub fn iso_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<Vec
             ))
             .map_err(&err)?;
         }
-        root.draw(&Text::new(
+        key_note(
+            &root,
             "isometric view; ○ start, ■ target, lines: cubic B-spline routes; grey: obstacle voxels (translucent)",
             (40, h as i32 - 24),
-            (SANS, 14).into_font().color(&RGBColor(80, 80, 80)),
-        ))
-        .map_err(&err)?;
+        )?;
         root.present().map_err(&err)?;
     }
     encode(w, h, &buf)
@@ -248,8 +247,7 @@ pub fn iso_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<Vec
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bspline::SmoothedPath;
-    use crate::png::test_util::{count_near, decode, non_white};
+    use crate::png::test_util::{count_near, decode, non_white, smoothed};
     use pgl_env::Dims;
 
     #[test]
@@ -261,11 +259,7 @@ mod tests {
             }
         }
         let route: Vec<Pos> = (0..10).map(|y| Pos::new(8, y, 3)).collect();
-        let f: Vec<[f64; 3]> = route
-            .iter()
-            .map(|p| [p.x as f64, p.y as f64, p.z as f64])
-            .collect();
-        let sm = SmoothedPath::from_route(&f, 8).unwrap();
+        let sm = smoothed(&route);
         let views = [RouteView {
             raw: &route,
             smoothed: &sm,

@@ -11,7 +11,9 @@ pub mod curves;
 pub mod iso;
 pub mod routes;
 
-use plotters::style::{FontStyle, RGBColor};
+use plotters::coord::Shift;
+use plotters::prelude::{BitMapBackend, DrawingArea, IntoFont, Text};
+use plotters::style::{Color, FontStyle, RGBColor};
 
 use crate::error::{ReportError, Result};
 
@@ -41,6 +43,19 @@ pub(crate) fn ensure_font() -> Result<()> {
 /// A drawing error of plotters, as the report's error.
 pub(crate) fn plot_err<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> ReportError + '_ {
     move |e| ReportError::Figure(format!("drawing {what}: {e:?}"))
+}
+
+/// Draws a figure's one-line grey key (what the marks mean) at `at`.
+pub(crate) fn key_note(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    text: &str,
+    at: (i32, i32),
+) -> Result<()> {
+    let style = (SANS, 14)
+        .into_font()
+        .color(&RGBColor(80, 80, 80).to_rgba());
+    area.draw(&Text::new(text, at, style))
+        .map_err(plot_err("the key"))
 }
 
 /// `#rrggbb` as a plotters colour (grey for anything else).
@@ -98,6 +113,15 @@ pub(crate) mod test_util {
                     <= tol
             })
             .count()
+    }
+
+    /// A route's B-spline smoothing, 8 samples a step.
+    pub fn smoothed(route: &[pgl_env::Pos]) -> crate::bspline::SmoothedPath {
+        let f: Vec<[f64; 3]> = route
+            .iter()
+            .map(|p| [p.x as f64, p.y as f64, p.z as f64])
+            .collect();
+        crate::bspline::SmoothedPath::from_route(&f, 8).expect("a non-empty route")
     }
 
     /// Pixels that are not white.

@@ -7,7 +7,7 @@ use pgl_env::{Grid, Pos};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{canvas, encode, ensure_font, hex, plot_err, SANS};
+use super::{canvas, encode, ensure_font, hex, key_note, plot_err, SANS};
 use crate::error::{ReportError, Result};
 use crate::plots::RouteView;
 use crate::svg::PALETTE;
@@ -169,13 +169,11 @@ pub fn routes_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<
                 .map_err(&err)?;
         }
         let key = 18 + (LINE_H * routes.len() as u32) as i32;
-        legend
-            .draw(&Text::new(
-                "○ start, ■ target, × end of a route that missed its target; solid: cubic B-spline, dashed: raw voxel route; grey: obstacles along the view axis",
-                (50, key - 8),
-                (SANS, 14).into_font().color(&RGBColor(80, 80, 80)),
-            ))
-            .map_err(&err)?;
+        key_note(
+            &legend,
+            "○ start, ■ target, × end of a route that missed its target; solid: cubic B-spline, dashed: raw voxel route; grey: obstacles along the view axis",
+            (50, key - 8),
+        )?;
         root.present().map_err(&err)?;
     }
     encode(w, h, &buf)
@@ -184,8 +182,7 @@ pub fn routes_png(grid: &Grid, routes: &[RouteView<'_>], title: &str) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bspline::SmoothedPath;
-    use crate::png::test_util::{count_near, decode, non_white};
+    use crate::png::test_util::{count_near, decode, non_white, smoothed};
     use pgl_env::Dims;
 
     #[test]
@@ -195,8 +192,7 @@ mod tests {
             g.set_blocked(Pos::new(4, 4, z), true);
         }
         let route: Vec<Pos> = (0..10).map(|x| Pos::new(x, 1, 2)).collect();
-        let f: Vec<[f64; 3]> = route.iter().map(|&p| f3(p)).collect();
-        let sm = SmoothedPath::from_route(&f, 8).unwrap();
+        let sm = smoothed(&route);
         let views = [RouteView {
             raw: &route,
             smoothed: &sm,
