@@ -25,6 +25,12 @@
 //! - **eval** ([`BatchEnv::new_eval`]): one environment per given instance, no auto-reset.
 //!   An ended environment stays done: its flags stay true, its actions are ignored, its reward
 //!   is 0 and its buffers keep the last observation. Trajectories are recorded.
+//!
+//! A train-mode batch can switch its auto-reset off ([`BatchEnv::set_auto_reset`]): an ended
+//! environment then stays done as in eval mode until the next [`BatchEnv::reset`], which draws
+//! new pool instances. A single-episode API (the Python binding's PettingZoo environment) needs
+//! this: its caller, not the step, decides when the next episode starts, and the last positions
+//! stay visible until then.
 
 use std::sync::Arc;
 
@@ -92,6 +98,8 @@ pub struct BatchEnv {
     layout: ObsLayout,
     envs: Vec<Env>,
     pool: Option<TrainPool>,
+    /// Train mode: restart an ended episode in the same step (see the module doc).
+    auto_reset: bool,
     obs: Vec<f32>,
     state: Vec<f32>,
     avail: Vec<f32>,
@@ -151,6 +159,7 @@ impl BatchEnv {
             layout,
             envs,
             pool,
+            auto_reset: true,
             obs: vec![0.0; b * n * layout.obs_dim],
             state: vec![0.0; b * layout.state_dim],
             avail: vec![0.0; b * n * Action::COUNT],
@@ -211,6 +220,18 @@ impl BatchEnv {
         self.pool.is_some()
     }
 
+    /// Train mode: whether an ended episode restarts in the same step (default true). Off, an
+    /// ended environment stays done (flags true, reward 0, actions ignored, buffers keep its
+    /// last observation) until [`BatchEnv::reset`]. Eval mode never auto-resets.
+    pub fn set_auto_reset(&mut self, on: bool) {
+        self.auto_reset = on;
+    }
+
+    /// Whether an ended episode restarts in the same step (train mode with auto-reset on).
+    pub fn auto_resets(&self) -> bool {
+        self.auto_reset && self.pool.is_some()
+    }
+
     /// Restarts every environment: train mode draws new instances, eval mode restarts the
     /// same ones. Clears flags, rewards and finished-episode statistics.
     pub fn reset(&mut self) -> Result<(), EnvError> {
@@ -245,7 +266,7 @@ impl BatchEnv {
         let (od, sd) = (self.layout.obs_dim, self.layout.state_dim);
         for k in 0..self.envs.len() {
             if self.envs[k].is_done() {
-                // Eval mode only (train mode resets at once): nothing happens any more.
+                // Eval mode, or train mode without auto-reset: nothing happens any more.
                 self.reward[k] = 0.0;
                 self.terms[k * N_TERMS..(k + 1) * N_TERMS].fill(0.0);
                 continue;
@@ -265,7 +286,7 @@ impl BatchEnv {
                 e.write_state(&mut self.final_state[k * sd..(k + 1) * sd]);
                 let na = n * Action::COUNT;
                 e.write_avail(&mut self.final_avail[k * na..(k + 1) * na]);
-                if let Some(pool) = &mut self.pool {
+                if let Some(pool) = self.pool.as_mut().filter(|_| self.auto_reset) {
                     let inst = pool.draw();
                     self.envs[k].reset(Some(inst))?;
                 }
@@ -403,6 +424,32 @@ mod tests {
             "nobody finished, nothing masked"
         );
         assert!(b.step(&stay[1..]).is_err());
+    }
+
+    #[test]
+    fn without_auto_reset_an_ended_episode_waits_for_reset() {
+        let cfg = small_cfg();
+        let mut b = BatchEnv::new_train(&cfg, 2, 1).unwrap();
+        b.set_auto_reset(false);
+        assert!(!b.auto_resets());
+        let stay = vec![6u8; 2 * b.n_agents()];
+        for _ in 0..30 {
+            b.step(&stay).unwrap();
+        }
+        assert!(b.truncated().iter().all(|&t| t));
+        let sd = b.state_dim();
+        // Still the ended episode: its last state (t = 30 of 30), and it stays done.
+        assert_eq!(b.state()[sd - 1], 1.0);
+        assert_eq!(b.state(), b.final_state());
+        let before = b.envs()[0].positions().to_vec();
+        b.step(&stay).unwrap();
+        assert!(b.truncated().iter().all(|&t| t));
+        assert_eq!(b.reward(), &[0.0, 0.0]);
+        assert_eq!(b.envs()[0].positions(), &before[..]);
+        assert_eq!(b.drain_episodes().len(), 2, "each episode ended once");
+        b.reset().unwrap();
+        assert!(b.truncated().iter().all(|&t| !t));
+        assert_eq!(b.state()[sd - 1], 0.0);
     }
 
     #[test]
