@@ -100,26 +100,16 @@ def calibrate(run, seconds: float) -> int:
         steps *= 2
 
 
-def cpu_flags() -> str:
+def cpuinfo(key: str) -> str:
+    """The first `key` line of /proc/cpuinfo ("flags", "model name")."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
-                if line.startswith("flags"):
+                if line.startswith(key):
                     return line.split(":", 1)[1].strip()
     except OSError:
         pass
     return "unknown"
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 def main() -> None:
@@ -169,8 +159,8 @@ def main() -> None:
         "load_after": load_after,
         "python": platform.python_version(),
         "versions": {p: version(p) for p in ("pglqmix-env", "pogema", "pettingzoo", "gymnasium", "numpy")},
-        "cpu_model": cpu_model(),
-        "cpu_flags": cpu_flags(),
+        "cpu_model": cpuinfo("model name"),
+        "cpu_flags": cpuinfo("flags"),
     }
     if args.out:
         tmp = f"{args.out}.tmp"

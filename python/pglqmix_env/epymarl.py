@@ -12,7 +12,7 @@ import numpy as np
 
 from . import _args
 from ._core import BatchCore
-from .render import render_rgb
+from ._episode import OneEnv
 
 
 class EPyMARLEnv:
@@ -34,19 +34,16 @@ class EPyMARLEnv:
             raise ValueError(
                 f"reward_scalarisation: {reward_scalarisation!r} is not allowed; allowed: 'sum', 'mean'"
             )
-        self._grid = _args.as_int("grid", grid)
-        self._n = _args.as_int("n_uavs", n_uavs, 1)
-        self._config = _args.as_json("config", config)
         self.common_reward = bool(common_reward)
-        self._core = self._make(_args.as_seed("seed", seed))
+        self._env = OneEnv(grid, n_uavs, seed, config)
         self.n_agents: int = self._core.n_agents
         self.episode_limit: int = self._core.max_steps
         self._actions = np.full((1, self.n_agents), 6, dtype=np.int64)
         self._ended = False
 
-    def _make(self, seed: int) -> BatchCore:
-        self._fresh = True
-        return BatchCore.train(self._config, self._grid, self._n, 1, seed, False)
+    @property
+    def _core(self) -> BatchCore:
+        return self._env.core
 
     def step(self, actions):
         """``actions``: N integers (list, array or tensor). Returns ``(obs, reward,
@@ -96,23 +93,19 @@ class EPyMARLEnv:
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """A new episode (``seed``: restart the instance stream). Returns ``(obs, info)``."""
-        if seed is not None:
-            self._core = self._make(_args.as_seed("seed", seed))
-        elif not self._fresh:
-            self._core.reset()
-        # A fresh environment already stands at the start of its first episode.
-        self._fresh = False
+        self._env.restart(seed)
         self._ended = False
         return self.get_obs(), {}
 
     def render(self) -> np.ndarray:
-        return render_rgb(self._core.blocked(0), self._core.positions()[0], self._core.targets()[0])
+        return self._env.rgb()
 
     def close(self) -> None:
         """Nothing to release."""
 
     def seed(self, seed: Optional[int] = None) -> None:
-        self._core = self._make(_args.as_seed("seed", seed))
+        """Restarts the instance stream from ``seed``; the next reset() starts its first episode."""
+        self._env.reseed(seed)
         self._ended = False
 
     def save_replay(self) -> None:

@@ -11,16 +11,14 @@ available) both in the observation dict and in the infos, as PettingZoo and Torc
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv as _ParallelEnv
 
-from . import _args
 from ._core import BatchCore
-from .render import render_rgb
+from ._episode import OneEnv
 
 ACTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z", "stay")
 
@@ -52,10 +50,7 @@ class ParallelEnv(_ParallelEnv):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: {render_mode!r} is not supported; allowed: None, 'rgb_array'")
         self.render_mode = render_mode
-        self._grid = _args.as_int("grid", grid)
-        self._n_uavs = _args.as_int("n_uavs", n_uavs, 1)
-        self._config = _args.as_json("config", config)
-        self._core = self._make(_args.as_seed("seed", seed))
+        self._env = OneEnv(grid, n_uavs, seed, config)
         n, od, sd = self._core.n_agents, self._core.obs_dim, self._core.state_dim
         self.possible_agents = [f"uav_{i}" for i in range(n)]
         self.agents: list = []
@@ -75,9 +70,9 @@ class ParallelEnv(_ParallelEnv):
         self.max_cycles = self._core.max_steps
         self._actions = np.full((1, n), 6, dtype=np.int64)
 
-    def _make(self, seed: int) -> BatchCore:
-        self._fresh = True
-        return BatchCore.train(self._config, self._grid, self._n_uavs, 1, seed, False)
+    @property
+    def _core(self) -> BatchCore:
+        return self._env.core
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[self._agent(agent)]
@@ -93,20 +88,15 @@ class ParallelEnv(_ParallelEnv):
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """Starts a new episode (on a new instance of the training stream). ``seed`` restarts
         the stream from that seed; ``options`` is accepted and unused."""
-        if seed is not None:
-            self._core = self._make(_args.as_seed("seed", seed))
-        elif not self._fresh:
-            self._core.reset()
-        # A freshly made environment already stands at the start of its first episode, so
-        # parallel_env(seed=s).reset() and reset(seed=s) start the same episode.
-        self._fresh = False
+        self._env.restart(seed)
         self.agents = list(self.possible_agents)
         obs, masks = self._observe()
         return obs, {a: {"action_mask": masks[i]} for i, a in enumerate(self.agents)}
 
     def _observe(self):
-        obs = self._core.obs[0].copy()
-        masks = self._core.avail[0].copy()
+        core = self._env.core
+        obs = core.obs[0].copy()
+        masks = core.avail[0].copy()
         return {a: {"observation": obs[i], "action_mask": masks[i]} for i, a in enumerate(self.agents)}, masks
 
     def step(self, actions: Dict[str, Any]):
@@ -128,18 +118,19 @@ class ParallelEnv(_ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions: no action for {missing}; every agent in env.agents must act")
-        self._core.step(self._actions)
+        core = self._env.core
+        core.step(self._actions)
         obs, masks = self._observe()
-        reward = float(self._core.reward[0])
-        term = bool(self._core.terminated[0])
-        trunc = bool(self._core.truncated[0])
+        reward = float(core.reward[0])
+        term = bool(core.terminated[0])
+        trunc = bool(core.truncated[0])
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)
         infos = {a: {"action_mask": masks[i]} for i, a in enumerate(agents)}
         if term or trunc:
-            outcome = self._core.outcomes()[0]
+            outcome = core.outcomes()[0]
             for a in agents:
                 infos[a]["outcome"] = outcome
             self.agents = []
@@ -153,7 +144,7 @@ class ParallelEnv(_ParallelEnv):
         """An RGB image ``[H, W, 3]`` uint8: top view and side view (render.py)."""
         if self.render_mode is None:
             return None
-        return render_rgb(self._core.blocked(0), self._core.positions()[0], self._core.targets()[0])
+        return self._env.rgb()
 
     def close(self) -> None:
         """Nothing to release."""
