@@ -41,6 +41,8 @@ enum Command {
     Report(cmd::report::ReportArgs),
     /// Developer tools (e.g. dumping one training update for parity checks).
     Debug(cmd::debug::DebugArgs),
+    /// Run a sweep file's runs (algorithms × grids × seeds), resumably, or as Slurm arrays.
+    Sweep(cmd::sweep::SweepArgs),
 }
 
 /// Errors print as one line with every cause once (`error: …: …`), never as a backtrace: bad
@@ -90,5 +92,6 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         Command::Eval(a) => done(cmd::eval::run(a)),
         Command::Report(a) => done(cmd::report::run(a)),
         Command::Debug(a) => done(cmd::debug::run(a)),
+        Command::Sweep(a) => cmd::sweep::run(a),
     }
 }

@@ -183,6 +183,47 @@ impl Default for TrainConfig {
     }
 }
 
+/// Command-line values that override fields of an experiment: `pglqmix train --algo --grid
+/// --seed --steps`, and each run of a sweep. `None` keeps the experiment's (or the default)
+/// value.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunOverrides {
+    /// `algo`.
+    pub algo: Option<Algo>,
+    /// `grid`.
+    pub grid: Option<usize>,
+    /// `seed`.
+    pub seed: Option<u64>,
+    /// `total_steps`.
+    pub total_steps: Option<u64>,
+}
+
+impl TrainConfig {
+    /// Defaults ← the experiment file `config` (when given) ← `overrides`, resolved and
+    /// validated: the configuration `pglqmix train` runs with.
+    pub fn load_with(config: Option<&Path>, overrides: &RunOverrides) -> Result<Self, ConfigError> {
+        let mut cfg = match config {
+            Some(p) => Self::from_file(p)?,
+            None => Self::default(),
+        };
+        if let Some(a) = overrides.algo {
+            cfg.algo = a;
+        }
+        if let Some(g) = overrides.grid {
+            cfg.grid = g;
+        }
+        if let Some(s) = overrides.seed {
+            cfg.seed = s;
+        }
+        if let Some(s) = overrides.total_steps {
+            cfg.total_steps = s;
+        }
+        let cfg = cfg.resolved();
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
 impl TrainConfig {
     /// Parses a TOML document that overrides fields of the defaults; unknown keys are errors,
     /// and so is an `env` setting that the run decides itself (map size, prior, shaping
@@ -528,6 +569,12 @@ mod tests {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
                 let text = std::fs::read_to_string(&path).unwrap();
+                // Sweep files (`pglqmix sweep`, a top-level `[sweep]` table) list runs, not
+                // a run's fields.
+                let doc: toml::Table = toml::from_str(&text).unwrap();
+                if doc.contains_key("sweep") {
+                    continue;
+                }
                 TrainConfig::from_toml_str(&text, &path.display().to_string())
                     .unwrap_or_else(|e| panic!("{e}"));
                 n += 1;

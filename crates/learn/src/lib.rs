@@ -39,6 +39,6 @@ mod toml_float;
 pub mod trainer;
 
 pub use algo::{AgentKind, Algo, AlgoSpec, MixerKind};
-pub use config::{ConfigError, TrainConfig};
+pub use config::{ConfigError, RunOverrides, TrainConfig};
 pub use error::LearnError;
 pub use replay::{Episode, EpisodeBatch, EpisodeShape, ReplayBuffer};

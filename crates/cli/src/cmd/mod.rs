@@ -5,5 +5,6 @@ pub mod eval;
 pub mod plan;
 pub mod report;
 pub mod suite;
+pub mod sweep;
 pub mod train;
 pub mod validate;

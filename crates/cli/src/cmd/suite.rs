@@ -24,21 +24,28 @@ enum SuiteCommand {
 
 #[derive(Args, Debug)]
 struct ExportArgs {
-    /// Cube side in voxels (the paper uses 20, 30, 40).
-    #[arg(long, default_value_t = 20)]
-    size: usize,
-    /// Suite seed.
-    #[arg(long, default_value_t = 7)]
-    seed: u64,
-    /// Number of instances (the paper evaluates on 128 maps).
-    #[arg(long, default_value_t = 128)]
-    count: usize,
+    /// Cube side in voxels (the paper uses 20, 30, 40) [default: 20, or the --train-config's
+    /// grid].
+    #[arg(long)]
+    size: Option<usize>,
+    /// Suite seed [default: 7, or the --train-config's eval_seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Number of instances (the paper evaluates on 128 maps) [default: 128, or the
+    /// --train-config's eval_count].
+    #[arg(long)]
+    count: Option<usize>,
     /// Output file.
     #[arg(long)]
     out: PathBuf,
     /// World configuration (TOML, fields of `pgl_env::WorldConfig`); flags below override it.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "train_config")]
     world: Option<PathBuf>,
+    /// The evaluation suite of a training configuration (an experiment TOML or a run's
+    /// config.toml): its world, eval_seed and eval_count, on its grid (the suite the trainer
+    /// evaluates on); the flags override them.
+    #[arg(long)]
+    train_config: Option<PathBuf>,
     /// Obstacle kind: urban, boxes, clutter, mixed.
     #[arg(long)]
     kind: Option<String>,
@@ -73,15 +80,34 @@ pub fn run(args: SuiteArgs) -> anyhow::Result<()> {
 }
 
 fn export(a: ExportArgs) -> anyhow::Result<()> {
-    let mut world = match &a.world {
-        Some(p) => {
+    // (world, size, seed, count) before the flags.
+    let (mut world, size, seed, count) = match (&a.world, &a.train_config) {
+        (Some(p), _) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str::<WorldConfig>(&text)
-                .with_context(|| format!("parsing {}", p.display()))?
+            let w = toml::from_str::<WorldConfig>(&text)
+                .with_context(|| format!("parsing {}", p.display()))?;
+            (w, 20, 7, 128)
         }
-        None => WorldConfig::default(),
+        (None, Some(p)) => {
+            let overrides = pgl_learn::RunOverrides {
+                grid: a.size,
+                ..Default::default()
+            };
+            let cfg = pgl_learn::TrainConfig::load_with(Some(p), &overrides)?;
+            let s = pgl_learn::evaluate::Evaluator::suite_for(
+                &cfg.env_config(),
+                cfg.grid,
+                cfg.eval_seed,
+                cfg.eval_count,
+            );
+            (s.world, s.size, s.seed, s.count)
+        }
+        (None, None) => (WorldConfig::default(), 20, 7, 128),
     };
+    let size = a.size.unwrap_or(size);
+    let seed = a.seed.unwrap_or(seed);
+    let count = a.count.unwrap_or(count);
     if let Some(k) = &a.kind {
         world.map.kind = k.parse::<ObstacleKind>()?;
     }
@@ -94,15 +120,15 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.placement {
         world.scenario.placement = p.parse::<Placement>()?;
     }
-    let suite = Suite::with_world(a.size, a.seed, a.count, world);
+    let suite = Suite::with_world(size, seed, count, world);
     let start = std::time::Instant::now();
     let file = SuiteFile::generate(&suite)?;
     file.write(&a.out)?;
     outln!(
         "wrote {} ({}³, seed {}, fingerprint {}) in {:.2} s: {}",
         a.out.display(),
-        a.size,
-        a.seed,
+        size,
+        seed,
         file.fingerprint,
         start.elapsed().as_secs_f64(),
         file.summary()

@@ -19,7 +19,7 @@ use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use pgl_learn::launch::AnyTrainer;
 use pgl_learn::rundir::RunDir;
 use pgl_learn::trainer::{Event, Progress};
-use pgl_learn::{Algo, TrainConfig};
+use pgl_learn::{Algo, RunOverrides, TrainConfig};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
@@ -109,25 +109,13 @@ fn progress_line(p: &Progress, done: u64, elapsed: Duration) -> String {
 
 /// Defaults ← TOML ← flags.
 fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
-    let mut cfg = match &args.config {
-        Some(p) => TrainConfig::from_file(p)?,
-        None => TrainConfig::default(),
+    let overrides = RunOverrides {
+        algo: args.algo,
+        grid: args.grid,
+        seed: args.seed,
+        total_steps: args.steps,
     };
-    if let Some(a) = args.algo {
-        cfg.algo = a;
-    }
-    if let Some(g) = args.grid {
-        cfg.grid = g;
-    }
-    if let Some(s) = args.seed {
-        cfg.seed = s;
-    }
-    if let Some(s) = args.steps {
-        cfg.total_steps = s;
-    }
-    let cfg = cfg.resolved();
-    cfg.validate()?;
-    Ok(cfg)
+    Ok(TrainConfig::load_with(args.config.as_deref(), &overrides)?)
 }
 
 /// The run's key hyperparameters as a small table (CleanRL prints them the same way).
