@@ -196,6 +196,8 @@ pub struct RunOverrides {
     pub seed: Option<u64>,
     /// `total_steps`.
     pub total_steps: Option<u64>,
+    /// `eval_interval`.
+    pub eval_interval: Option<u64>,
 }
 
 impl TrainConfig {
@@ -217,6 +219,9 @@ impl TrainConfig {
         }
         if let Some(s) = overrides.total_steps {
             cfg.total_steps = s;
+        }
+        if let Some(k) = overrides.eval_interval {
+            cfg.eval_interval = k;
         }
         let cfg = cfg.resolved();
         cfg.validate()?;

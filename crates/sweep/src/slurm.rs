@@ -199,7 +199,11 @@ fn script(
         root.display()
     ));
     let limit = opts.array_limit.map_or(String::new(), |k| format!("%{k}"));
-    s.push_str(&format!("#SBATCH --job-name=pglqmix-{name}\n"));
+    let sweep_name = root
+        .file_name()
+        .map_or_else(|| "sweep".into(), |n| n.to_string_lossy().into_owned());
+    let part = name.strip_prefix("sweep").unwrap_or_default();
+    s.push_str(&format!("#SBATCH --job-name=pglqmix-{sweep_name}{part}\n"));
     s.push_str(&format!("#SBATCH --array=0-{}{limit}\n", count - 1));
     s.push_str(&format!(
         "#SBATCH --output={}/logs/slurm-%A_%a.out\n",
@@ -283,7 +287,8 @@ pub fn write_scripts(
         out.push(path);
     }
     // Scripts of an earlier, larger split would submit runs twice: remove them.
-    for c in chunks.. {
+    let first_stale = if chunks == 1 { 0 } else { chunks };
+    for c in first_stale.. {
         let stale = layout.root.join(format!("sweep-{c}.sbatch"));
         if !stale.exists() {
             break;
@@ -391,7 +396,7 @@ mod tests {
             last.contains("index=$(( 8 + SLURM_ARRAY_TASK_ID ))"),
             "{last}"
         );
-        assert!(last.contains("#SBATCH --time=00:10:00\n#"), "{last}");
+        assert!(last.contains("#SBATCH --time=00:10:00\n"), "{last}");
         assert!(last.contains("#SBATCH --requeue\n") && last.contains("--signal=B:TERM@120"));
         assert!(
             last.contains("'/bin/pglqmix' sweep run-one --manifest"),

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Result, SweepError};
 
 /// Steps of a learner run under `--quick` when the sweep file does not say.
-pub const DEFAULT_QUICK_STEPS: u64 = 3_000;
+pub const DEFAULT_QUICK_STEPS: u64 = 4_000;
 
 /// The classical planners a sweep can run (`pglqmix plan --algo`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -111,6 +111,9 @@ pub struct RunSpec {
     /// Training steps given on the command line (`steps`, or `quick_steps` under `--quick`);
     /// `None`: the experiment's `total_steps`.
     pub steps: Option<u64>,
+    /// Evaluation interval given on the command line: under `--quick`, half the steps (two
+    /// evaluations, the fewest a learning curve has); `None`: the experiment's.
+    pub eval_interval: Option<u64>,
     /// Step limit of an episode (the planners' `--max-steps`), from the resolved config.
     pub max_steps: usize,
 }
@@ -276,6 +279,7 @@ impl Sweep {
         let quick_steps =
             steps_field("quick_steps", raw.quick_steps)?.unwrap_or(DEFAULT_QUICK_STEPS);
         let run_steps = if quick { Some(quick_steps) } else { steps };
+        let eval_interval = quick.then_some((quick_steps / 2).max(1));
 
         let base = path.parent().unwrap_or(Path::new("."));
         let mut experiments = Vec::new();
@@ -325,16 +329,22 @@ impl Sweep {
                     };
                     for seed in seeds {
                         let name = run_name(kind, grid, seed, exp.map(|e| e.name.as_str()));
-                        let cfg = resolve_config(&name, *kind, grid, seed, *exp, run_steps)?;
+                        let learner = matches!(kind, RunKind::Learner(_));
+                        let (steps, eval_interval) = if learner {
+                            (run_steps, eval_interval)
+                        } else {
+                            (None, None)
+                        };
+                        let cfg =
+                            resolve_config(&name, *kind, grid, seed, *exp, steps, eval_interval)?;
                         runs.push(RunSpec {
                             name,
                             kind: *kind,
                             grid,
                             seed,
                             experiment: exp.map(|e| e.name.clone()),
-                            steps: matches!(kind, RunKind::Learner(_))
-                                .then_some(run_steps)
-                                .flatten(),
+                            steps,
+                            eval_interval,
                             max_steps: cfg.env.max_steps,
                         });
                     }
@@ -363,6 +373,7 @@ fn resolve_config(
     seed: Option<u64>,
     exp: Option<&Experiment>,
     steps: Option<u64>,
+    eval_interval: Option<u64>,
 ) -> Result<TrainConfig> {
     let overrides = RunOverrides {
         algo: match kind {
@@ -372,6 +383,7 @@ fn resolve_config(
         grid: Some(grid),
         seed,
         total_steps: steps,
+        eval_interval,
     };
     TrainConfig::load_with(exp.map(|e| e.source.as_path()), &overrides).map_err(|e| {
         SweepError::Config {
@@ -420,7 +432,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!(q.runs[0].steps, Some(DEFAULT_QUICK_STEPS));
+        assert_eq!(q.runs[0].eval_interval, Some(DEFAULT_QUICK_STEPS / 2));
         assert_eq!(q.runs[3].steps, None, "planners take no steps");
+        assert_eq!(q.runs[3].eval_interval, None);
     }
 
     #[test]

@@ -94,6 +94,9 @@ pub fn train_step(run: &RunSpec, resume: bool) -> Step {
     if let Some(s) = run.steps {
         args.extend(["--steps".into(), s.to_string()]);
     }
+    if let Some(k) = run.eval_interval {
+        args.extend(["--eval-interval".into(), k.to_string()]);
+    }
     args.extend(["--out".into(), dir.into(), "--quiet".into()]);
     Step {
         name: "train",
@@ -188,6 +191,7 @@ mod tests {
             seed: Some(1),
             experiment: Some("x".into()),
             steps: Some(3000),
+            eval_interval: Some(1500),
             max_steps: 200,
         }
     }
@@ -200,7 +204,7 @@ mod tests {
             shown,
             [
                 "pglqmix train --algo pgl-qmix --grid 20 --seed 1 --config experiments/x.toml \
-                 --steps 3000 --out pgl-qmix-20-s1-x --quiet",
+                 --steps 3000 --eval-interval 1500 --out pgl-qmix-20-s1-x --quiet",
                 "pglqmix suite export --train-config pgl-qmix-20-s1-x/config.toml --out \
                  pgl-qmix-20-s1-x/suite.json",
                 "pglqmix eval --checkpoint pgl-qmix-20-s1-x --out pgl-qmix-20-s1-x/trajectories.json",
@@ -224,6 +228,7 @@ mod tests {
             seed: None,
             experiment: None,
             steps: None,
+            eval_interval: None,
             max_steps: 150,
         };
         let s = steps(&run, false);

@@ -35,6 +35,9 @@ pub struct TrainArgs {
     /// Total environment steps (Table 1: 150,000).
     #[arg(long)]
     pub steps: Option<u64>,
+    /// Evaluate every this many environment steps (Table 1's protocol: 200).
+    #[arg(long)]
+    pub eval_interval: Option<u64>,
     /// Experiment TOML overriding fields of the defaults (see experiments/*.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -42,7 +45,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "config", "out"])]
+    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "eval_interval", "config", "out"])]
     pub resume: Option<PathBuf>,
     /// Log lines on stdout (one per evaluation) instead of a progress bar or progress lines.
     #[arg(long)]
@@ -114,6 +117,7 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         grid: args.grid,
         seed: args.seed,
         total_steps: args.steps,
+        eval_interval: args.eval_interval,
     };
     Ok(TrainConfig::load_with(args.config.as_deref(), &overrides)?)
 }
