@@ -17,7 +17,9 @@
 //!   [`path_table`] (Table 4) and [`gap`] (optimality gap against CBS);
 //! - output: [`stats`] (mean ± std), [`tables`] (Markdown/CSV), [`svg`] and [`plots`]
 //!   (figures), [`io`] (atomic writes), and [`pipeline`], the two jobs end to end that the
-//!   `pglqmix report` command calls.
+//!   `pglqmix report` command calls;
+//! - studies: [`rliable`] (IQM, stratified bootstrap intervals) → [`success_table`] and
+//!   [`study`], the report of a whole folder of runs (`pglqmix report RUNS_DIR`).
 
 #![warn(missing_docs)]
 
@@ -33,8 +35,11 @@ pub mod path_table;
 pub mod paths;
 pub mod pipeline;
 pub mod plots;
+pub mod rliable;
 pub mod runs;
 pub mod stats;
+pub mod study;
+pub mod success_table;
 pub mod svg;
 pub mod tables;
 pub mod traj;

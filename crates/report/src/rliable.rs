@@ -161,7 +161,10 @@ mod tests {
         let (lo, hi) = stratified_bootstrap_ci(&tasks, aggregate_iqm, &spec);
         // The mean of a resample of 3 lies between the extremes, and both extremes are reached
         // (all three draws equal) with probability 1/27 each, more than the 2.5% tails.
-        assert!((lo - 0.2).abs() < 1e-12 && (hi - 0.9).abs() < 1e-12, "{lo} {hi}");
+        assert!(
+            (lo - 0.2).abs() < 1e-12 && (hi - 0.9).abs() < 1e-12,
+            "{lo} {hi}"
+        );
         // Deterministic for a seed.
         let again = stratified_bootstrap_ci(&tasks, aggregate_iqm, &spec);
         assert_eq!((lo, hi), again);
@@ -177,7 +180,9 @@ mod tests {
         };
         let strat = stratified_bootstrap_ci(&[vec![0.0, 0.0], vec![1.0, 1.0]], mean, &spec);
         assert_eq!(strat, (0.5, 0.5));
-        assert!(stratified_bootstrap_ci(&[vec![]], aggregate_iqm, &spec).0.is_nan());
+        assert!(stratified_bootstrap_ci(&[vec![]], aggregate_iqm, &spec)
+            .0
+            .is_nan());
     }
 
     #[test]

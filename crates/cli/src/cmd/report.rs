@@ -7,6 +7,8 @@
 //! - `pglqmix report paths --suite S --trajectories T... [--reference cbs.json] [--out DIR]`:
 //!   Table 4 on raw and B-spline-smoothed routes, the optimality gap against the reference,
 //!   and projections of one episode.
+//! - `pglqmix report RUNS_DIR [--out DIR]`: all of it for a folder of runs (a sweep
+//!   directory), with the success-rate statistics over seeds (`pgl_report::study`).
 
 use std::path::PathBuf;
 
@@ -14,12 +16,28 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use pgl_report::paths::PathOptions;
 use pgl_report::pipeline::{curves_report, paths_report, PathsRequest, ReportOutput};
+use pgl_report::rliable::BootstrapSpec;
+use pgl_report::study::{study_report, StudyRequest};
 use pgl_report::CurveSpec;
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct ReportArgs {
     #[command(subcommand)]
-    command: ReportCommand,
+    command: Option<ReportCommand>,
+    /// A folder of runs (a `pglqmix sweep` directory): every table, plot and success-rate
+    /// statistic (mean ± std, IQM, bootstrap 95% CI) in one report.
+    #[arg(required = true, value_name = "RUNS_DIR")]
+    runs_dir: Option<PathBuf>,
+    /// Output directory of the folder's report.
+    #[arg(long, default_value = "report")]
+    out: PathBuf,
+    /// Bootstrap replicates of the confidence intervals (rliable: 50,000).
+    #[arg(long, default_value_t = BootstrapSpec::default().reps)]
+    bootstrap_reps: usize,
+    /// Seed of the bootstrap's resampling.
+    #[arg(long, default_value_t = BootstrapSpec::default().seed)]
+    bootstrap_seed: u64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -106,7 +124,27 @@ fn show(o: &ReportOutput) -> std::io::Result<()> {
 }
 
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
-    match args.command {
+    let Some(command) = args.command else {
+        let runs_dir = args.runs_dir.expect("clap requires RUNS_DIR");
+        anyhow::ensure!(
+            args.bootstrap_reps >= 1,
+            "--bootstrap-reps 0: at least one replicate"
+        );
+        let req = StudyRequest {
+            runs_dir: runs_dir.clone(),
+            out: args.out,
+            curves: CurveSpec::default(),
+            paths: PathOptions::default(),
+            bootstrap: BootstrapSpec {
+                reps: args.bootstrap_reps,
+                seed: args.bootstrap_seed,
+                ..BootstrapSpec::default()
+            },
+        };
+        let o = study_report(&req).with_context(|| format!("report {}", runs_dir.display()))?;
+        return Ok(show(&o)?);
+    };
+    match command {
         ReportCommand::Curves(a) => {
             let spec = CurveSpec {
                 steady_fraction: a.steady_fraction,
