@@ -2,8 +2,8 @@
 //! directory (so every path is relative to it and the directory can be moved):
 //!
 //! - learner: `train` (or `train --resume DIR` when DIR already holds a run), `suite export
-//!   --train-config DIR/config.toml` (the suite the trainer evaluated on), `eval` (greedy
-//!   trajectories of the best checkpoint), `validate --json`;
+//!   --train-config DIR/config.toml` (the suite the trainer evaluated on), `eval --suite` on
+//!   that file (greedy trajectories of the best checkpoint), `validate --json`;
 //! - planner: `suite export` (the evaluation suite of the run's configuration), `plan`,
 //!   `validate --json`.
 //!
@@ -139,7 +139,18 @@ pub fn steps(run: &RunSpec, resume: bool) -> Vec<Step> {
                     &suite,
                 ],
             ),
-            Step::new("eval", &["eval", "--checkpoint", dir, "--out", &traj]),
+            Step::new(
+                "eval",
+                &[
+                    "eval",
+                    "--checkpoint",
+                    dir,
+                    "--suite",
+                    &suite,
+                    "--out",
+                    &traj,
+                ],
+            ),
             validate,
         ],
         RunKind::Planner(p) => {
@@ -207,7 +218,8 @@ mod tests {
                  --steps 3000 --eval-interval 1500 --out pgl-qmix-20-s1-x --quiet",
                 "pglqmix suite export --train-config pgl-qmix-20-s1-x/config.toml --out \
                  pgl-qmix-20-s1-x/suite.json",
-                "pglqmix eval --checkpoint pgl-qmix-20-s1-x --out pgl-qmix-20-s1-x/trajectories.json",
+                "pglqmix eval --checkpoint pgl-qmix-20-s1-x --suite pgl-qmix-20-s1-x/suite.json \
+                 --out pgl-qmix-20-s1-x/trajectories.json",
                 "pglqmix validate --suite pgl-qmix-20-s1-x/suite.json --trajectories \
                  pgl-qmix-20-s1-x/trajectories.json --max-steps 200 --json > \
                  pgl-qmix-20-s1-x/validation.json",
