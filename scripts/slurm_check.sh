@@ -150,7 +150,7 @@ while squeue -h -j "$JOB" 2>/dev/null | grep -q .; do
 done
 
 echo "== manifest"
-cat "$OUT/manifest.jsonl" | cut -c1-160
+cut -c1-120 "$OUT/manifest.jsonl"
 runs=$(grep -c . "$OUT/manifest.jsonl")
 done_runs=$(grep -c '"state":"done"' "$OUT/manifest.jsonl" || true)
 [ "$runs" -eq 3 ] || fail "expected 3 runs in the manifest, found $runs"
@@ -160,9 +160,10 @@ grep '"name":"pgl-qmix-20-s1"' "$OUT/manifest.jsonl" | grep -q '"attempts":2' \
 grep -q "pglqmix train --resume pgl-qmix-20-s1" "$OUT/logs/pgl-qmix-20-s1.log" \
   || fail "pgl-qmix-20-s1 did not resume with train --resume"
 
-"$BIN" report "$OUT" --out "$OUT/report" --bootstrap-reps 2000 >"$T/report.txt" \
-  || fail "pglqmix report $OUT failed"
+"$BIN" report "$OUT" --out "$OUT/report" --bootstrap-reps 2000 >"$T/report.txt" 2>&1 \
+  || { tail -5 "$T/report.txt"; fail "pglqmix report $OUT failed"; }
 for needle in "Table 3" "Table 4" "Success rates over seeds"; do
   grep -q "$needle" "$OUT/report/report.md" || fail "report.md lacks $needle"
 done
-echo "slurm_check: ok: 3 runs done under Slurm (one SIGTERMed, requeued and resumed), report in $OUT/report"
+echo "slurm_check: ok: 3 runs done under Slurm (one SIGTERMed, requeued and resumed), report written"
+rm -rf "$T"

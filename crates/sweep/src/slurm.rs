@@ -262,6 +262,9 @@ pub fn write_scripts(
     opts: &SlurmOptions,
     retry_failed: bool,
 ) -> Result<Vec<PathBuf>> {
+    // Slurm opens each task's output file before the task starts: its folder must exist.
+    let logs = layout.root.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| SweepError::io(&logs, e))?;
     let per = opts.max_array_size.max(1);
     let chunks = n_runs.div_ceil(per).max(1);
     let mut out = Vec::new();
@@ -390,6 +393,7 @@ mod tests {
         };
         let paths = write_scripts(&layout, 10, Path::new("/bin/pglqmix"), &opts, false).unwrap();
         assert_eq!(paths.len(), 3);
+        assert!(dir.path().join("logs").is_dir(), "Slurm's output folder exists");
         let last = std::fs::read_to_string(&paths[2]).unwrap();
         assert!(last.contains("#SBATCH --array=0-1%2\n"), "{last}");
         assert!(
