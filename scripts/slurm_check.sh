@@ -11,6 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
+echo "== Slurm job arrays on a single-node Slurm (scripts/slurm_check.sh)"
 
 skip() { echo "skipped: $*"; exit 0; }
 fail() { echo "slurm_check: FAILED: $*" >&2; exit 1; }

@@ -8,27 +8,8 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// A run of 64 env steps with an evaluation every 16 (a fraction of a second).
-const TINY: &str = "grid = 6
-seed = 3
-total_steps = 64
-buffer_episodes = 50
-batch_episodes = 4
-updates_per_episode = 1.0
-eval_interval = 16
-eval_count = 4
-lstm_hidden = 8
-fc_hidden = 8
-gru_hidden = 8
-
-[env]
-max_steps = 10
-train_pool_size = 4
-
-[env.world.scenario]
-n_uavs = 1
-min_start_target_dist = 3.0
-";
+mod harness;
+use harness::TINY;
 
 /// [`TINY`] with `total_steps` replaced.
 fn tiny_with_steps(steps: u64) -> String {

@@ -11,29 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use harness::{assert_clean_error, assert_ok, pglqmix, stderr};
-
-/// A learner run of 64 steps with an evaluation every 16 (the same as run_cli.rs).
-const TINY: &str = "grid = 6
-seed = 3
-total_steps = 64
-buffer_episodes = 50
-batch_episodes = 4
-updates_per_episode = 1.0
-eval_interval = 16
-eval_count = 4
-lstm_hidden = 8
-fc_hidden = 8
-gru_hidden = 8
-
-[env]
-max_steps = 10
-train_pool_size = 4
-
-[env.world.scenario]
-n_uavs = 1
-min_start_target_dist = 3.0
-";
+use harness::{assert_clean_error, assert_ok, pglqmix, stderr, TINY};
 
 /// A sweep of pgl-qmix (seeds 1, 2) and cbs on 6³ with the tiny override; `extra` goes into
 /// `[sweep]`.
@@ -372,32 +350,22 @@ fn slurm_scripts_and_run_one() {
     );
 
     // What an array task runs: one run each, and again is a no-op.
-    for i in ["2", "0", "0"] {
-        let o = pglqmix(
-            &[
-                "sweep",
-                "run-one",
-                "--manifest",
-                "out/manifest.jsonl",
-                "--index",
-                i,
-            ],
-            dir.path(),
-        );
-        assert_ok(&o);
-    }
-    assert_eq!(states(&out), ["done", "pending", "done"]);
-    let o = pglqmix(
-        &[
+    let run_one = |i: &str| {
+        let args = [
             "sweep",
             "run-one",
             "--manifest",
             "out/manifest.jsonl",
             "--index",
-            "7",
-        ],
-        dir.path(),
-    );
+            i,
+        ];
+        pglqmix(&args, dir.path())
+    };
+    for i in ["2", "0", "0"] {
+        assert_ok(&run_one(i));
+    }
+    assert_eq!(states(&out), ["done", "pending", "done"]);
+    let o = run_one("7");
     assert_clean_error(&o, &["--index 7", "runs 0 to 2"]);
     // The local sweep picks up the rest.
     let o = pglqmix(&["sweep", "s.toml", "--out", "out"], dir.path());

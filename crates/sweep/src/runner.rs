@@ -289,7 +289,8 @@ impl Runner<'_> {
 
 /// Runs the runs `indices` of the sweep `record` in `layout` (a local sweep: every index;
 /// a Slurm task: its own), reporting each change to `on`. Returns when every run has ended or,
-/// after `stop` was raised, when every child has exited.
+/// after `stop` was raised, when every child has exited. On an error (a state file that cannot
+/// be written) the running children are stopped before it is returned.
 pub fn run_sweep(
     layout: &Layout,
     record: &SweepRecord,
@@ -304,8 +305,27 @@ pub fn run_sweep(
         cfg,
     };
     let mut out = Outcome::default();
-    let mut queue = indices.iter().copied();
     let mut active: Vec<Active> = Vec::new();
+    let result = drive(&runner, indices, stop, on, &mut out, &mut active);
+    if result.is_err() {
+        for a in &mut active {
+            terminate(&a.child);
+            let _ = a.child.wait();
+        }
+    }
+    result.map(|()| out)
+}
+
+fn drive(
+    runner: &Runner,
+    indices: &[usize],
+    stop: &AtomicBool,
+    on: &mut dyn FnMut(Event),
+    out: &mut Outcome,
+    active: &mut Vec<Active>,
+) -> Result<()> {
+    let cfg = runner.cfg;
+    let mut queue = indices.iter().copied();
     loop {
         let stopping = stop.load(Ordering::Relaxed);
         if stopping {
@@ -316,12 +336,12 @@ pub fn run_sweep(
         }
         while !stopping && active.len() < cfg.jobs.max(1) {
             let Some(i) = queue.next() else { break };
-            if let Some(a) = runner.start(i, on, &mut out)? {
+            if let Some(a) = runner.start(i, on, out)? {
                 active.push(a);
             }
         }
         if active.is_empty() && (stopping || queue.len() == 0) {
-            break;
+            return Ok(());
         }
         let mut k = 0;
         while k < active.len() {
@@ -346,7 +366,7 @@ pub fn run_sweep(
                 on(Event::Ended {
                     run,
                     status: &a.status,
-                    log: &layout.log(&run.name),
+                    log: &runner.layout.log(&run.name),
                 });
             } else {
                 k += 1;
@@ -354,7 +374,6 @@ pub fn run_sweep(
         }
         std::thread::sleep(POLL);
     }
-    Ok(out)
 }
 
 #[cfg(test)]

@@ -393,7 +393,10 @@ mod tests {
         };
         let paths = write_scripts(&layout, 10, Path::new("/bin/pglqmix"), &opts, false).unwrap();
         assert_eq!(paths.len(), 3);
-        assert!(dir.path().join("logs").is_dir(), "Slurm's output folder exists");
+        assert!(
+            dir.path().join("logs").is_dir(),
+            "Slurm's output folder exists"
+        );
         let last = std::fs::read_to_string(&paths[2]).unwrap();
         assert!(last.contains("#SBATCH --array=0-1%2\n"), "{last}");
         assert!(

@@ -1,5 +1,6 @@
 //! What the reliability tests of the `pglqmix` binary share (suite_cli.rs, validate_cli.rs,
-//! plan_cli.rs, report_cli.rs): running the binary in a directory, a small exported suite, a
+//! plan_cli.rs, report_cli.rs, run_cli.rs, sweep_cli.rs): a tiny training config, running the
+//! binary in a directory, a small exported suite, a
 //! suite edit that keeps the fingerprint valid (so that only the invariant under test is
 //! broken), and the shape of a clean failure.
 
@@ -9,6 +10,28 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use pgl_env::{DistanceField, Instance, Pos, Scenario, Suite, SuiteFile};
+
+/// A run of 64 env steps with an evaluation every 16 (a fraction of a second).
+pub const TINY: &str = "grid = 6
+seed = 3
+total_steps = 64
+buffer_episodes = 50
+batch_episodes = 4
+updates_per_episode = 1.0
+eval_interval = 16
+eval_count = 4
+lstm_hidden = 8
+fc_hidden = 8
+gru_hidden = 8
+
+[env]
+max_steps = 10
+train_pool_size = 4
+
+[env.world.scenario]
+n_uavs = 1
+min_start_target_dist = 3.0
+";
 
 /// Runs `pglqmix ARGS` in `dir`.
 pub fn pglqmix(args: &[&str], dir: &Path) -> Output {
