@@ -246,7 +246,7 @@ fn variant_report(runs: &[&StudyRun], req: &StudyRequest, out: &Path) -> Result<
             trajectories,
             reference,
             out: sub,
-            options: req.paths.clone(),
+            options: req.paths,
             include_failed: false,
             plot_episode: Some(0),
             instances: None,
