@@ -9,8 +9,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod harness;
-
-use harness::TINY_RUN as TINY;
+use harness::TINY;
 
 /// [`TINY`] with `total_steps` replaced.
 fn tiny_with_steps(steps: u64) -> String {

@@ -216,7 +216,7 @@ fn view_errors_name_the_file_the_instance_and_what_is_allowed() {
 fn view_of_a_run_directory_evaluates_its_checkpoint_on_its_suite() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    std::fs::write(dir.join("tiny.toml"), TINY_RUN).unwrap();
+    std::fs::write(dir.join("tiny.toml"), TINY).unwrap();
     assert_ok(&pglqmix(
         &["train", "--config", "tiny.toml", "--out", "run", "--quiet"],
         dir,

@@ -5,6 +5,7 @@ pub mod eval;
 pub mod plan;
 pub mod report;
 pub mod suite;
+pub mod sweep;
 pub mod train;
 pub mod validate;
 pub mod view;

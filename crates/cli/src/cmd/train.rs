@@ -19,7 +19,7 @@ use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 use pgl_learn::launch::AnyTrainer;
 use pgl_learn::rundir::RunDir;
 use pgl_learn::trainer::{Event, Progress};
-use pgl_learn::{Algo, TrainConfig};
+use pgl_learn::{Algo, RunOverrides, TrainConfig};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
@@ -35,6 +35,9 @@ pub struct TrainArgs {
     /// Total environment steps (Table 1: 150,000).
     #[arg(long)]
     pub steps: Option<u64>,
+    /// Evaluate every this many environment steps (Table 1's protocol: 200).
+    #[arg(long)]
+    pub eval_interval: Option<u64>,
     /// Experiment TOML overriding fields of the defaults (see experiments/*.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -42,7 +45,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "config", "out"])]
+    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "eval_interval", "config", "out"])]
     pub resume: Option<PathBuf>,
     /// Log lines on stdout (one per evaluation) instead of a progress bar or progress lines.
     #[arg(long)]
@@ -109,25 +112,14 @@ fn progress_line(p: &Progress, done: u64, elapsed: Duration) -> String {
 
 /// Defaults ← TOML ← flags.
 fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
-    let mut cfg = match &args.config {
-        Some(p) => TrainConfig::from_file(p)?,
-        None => TrainConfig::default(),
+    let overrides = RunOverrides {
+        algo: args.algo,
+        grid: args.grid,
+        seed: args.seed,
+        total_steps: args.steps,
+        eval_interval: args.eval_interval,
     };
-    if let Some(a) = args.algo {
-        cfg.algo = a;
-    }
-    if let Some(g) = args.grid {
-        cfg.grid = g;
-    }
-    if let Some(s) = args.seed {
-        cfg.seed = s;
-    }
-    if let Some(s) = args.steps {
-        cfg.total_steps = s;
-    }
-    let cfg = cfg.resolved();
-    cfg.validate()?;
-    Ok(cfg)
+    Ok(TrainConfig::load_with(args.config.as_deref(), &overrides)?)
 }
 
 /// The run's key hyperparameters as a small table (CleanRL prints them the same way).
