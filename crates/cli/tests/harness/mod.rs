@@ -105,4 +105,3 @@ pub fn refingerprint(file: &mut SuiteFile) {
         .collect();
     file.fingerprint = pgl_env::fingerprint(&insts);
 }
-
