@@ -114,13 +114,16 @@ if [ -z "$up" ]; then
   skip "slurmctld/slurmd did not bring the node up"
 fi
 
-# The small sweep: a few hundred steps per learner run under --quick.
+# The small sweep under --quick. 12,000 steps, so that after the first checkpoint (the
+# evaluation at 6,000) training goes on for several seconds of updates: the SIGTERM below must
+# land in `train`, not in the eval/validate steps after it (with 2,000 steps training ended
+# 2 s after its first checkpoint, and the signal could miss it).
 cat >"$T/check.toml" <<'EOF'
 [sweep]
 algos = ["pgl-qmix", "cbs"]
 grids = [20]
 seeds = [1, 2]
-quick_steps = 2_000
+quick_steps = 12_000
 EOF
 OUT="$T/sweep"
 "$BIN" sweep "$T/check.toml" --quick --out "$OUT" --slurm --time 00:20:00 --cpus-per-task 1 \
