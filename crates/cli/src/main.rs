@@ -37,6 +37,8 @@ enum Command {
     Train(cmd::train::TrainArgs),
     /// Greedy evaluation of a checkpoint on a suite, writing trajectories.
     Eval(cmd::eval::EvalArgs),
+    /// Write a checkpoint's weights only (no optimiser or replay state), to publish a policy.
+    ExportWeights(cmd::export::ExportArgs),
     /// Tables and plots from run directories and trajectory files.
     Report(cmd::report::ReportArgs),
     /// Write an offline 3D viewer page (HTML) of a suite's routes, or of a run's checkpoint.
@@ -92,6 +94,7 @@ fn dispatch(command: Command) -> anyhow::Result<ExitCode> {
         Command::Validate(a) => done(cmd::validate::run(a)),
         Command::Train(a) => cmd::train::run(a),
         Command::Eval(a) => done(cmd::eval::run(a)),
+        Command::ExportWeights(a) => done(cmd::export::run(a)),
         Command::Report(a) => done(cmd::report::run(a)),
         Command::View(a) => done(cmd::view::run(a)),
         Command::Debug(a) => done(cmd::debug::run(a)),

@@ -272,7 +272,8 @@ fn view_of_a_run_directory_evaluates_its_checkpoint_on_its_suite() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("error: evaluating run/checkpoints/best") && err.contains("expected shape"),
+        err.contains("error: evaluating run/checkpoints/best")
+            && err.contains("the suite has 4 UAVs but the checkpoint was trained with 1"),
         "{err}"
     );
     assert!(!dir.join("w.html").exists());

@@ -40,6 +40,16 @@ pub struct EnvConfig {
     /// ready-made straight-line direction, which competes with the prior where the path
     /// detours (docs/ENV.md, "Observation").
     pub target_offset: bool,
+    /// Other UAVs in the observation (ours; default absent = the paper's layout). Absent: one
+    /// 5-float slot per other UAV in index order, 5·(N−1) floats, so the observation depends
+    /// on N. `neighbours = K`: K slots holding the K nearest visible UAVs, nearest first (ties:
+    /// lower index), zeros beyond, 5·K floats for any N. With `agent_id = false` as well, one
+    /// policy then runs on suites with another number of UAVs (docs/ENV.md, "Traffic").
+    pub neighbours: Option<usize>,
+    /// Write the one-hot of the UAV's own index (default true: N floats, the paper's QMIX
+    /// agent input). False leaves it out (0 floats), for an observation that does not depend
+    /// on N.
+    pub agent_id: bool,
     /// Training maps: size of the cached pool of instances (see `batch.rs`; default 128).
     pub train_pool_size: usize,
     /// Training maps: one pool slot is replaced by a fresh instance every this many
@@ -63,6 +73,8 @@ impl Default for EnvConfig {
             reward: RewardConfig::default(),
             mask_blocked_moves: true,
             target_offset: true,
+            neighbours: None,
+            agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
         }
@@ -76,6 +88,12 @@ impl EnvConfig {
             world: WorldConfig::cube(n),
             ..Self::default()
         }
+    }
+
+    /// Whether the observation (and so an agent network trained on it) is the same for any
+    /// number of UAVs: K-nearest neighbour slots and no agent id.
+    pub fn obs_independent_of_n(&self) -> bool {
+        self.neighbours.is_some() && !self.agent_id
     }
 
     /// Checks every field.
@@ -129,6 +147,12 @@ impl EnvConfig {
                     "\"field\" re-plans plain shortest paths, but world.astar.clearance_weight is {}: set replan_by = \"astar\" to re-plan with the clearance cost",
                     self.world.astar.clearance_weight
                 ),
+            ));
+        }
+        if self.neighbours == Some(0) {
+            return Err(EnvError::config(
+                "neighbours",
+                "must be >= 1 (leave it out for one slot per other UAV, the paper's layout)",
             ));
         }
         self.reward.validate()?;

@@ -111,11 +111,7 @@ impl Env {
                 "an instance needs at least one UAV",
             ));
         }
-        let layout = ObsLayout::with_move_hint(
-            n,
-            if cfg.prior.enabled { cfg.prior.k } else { 0 },
-            cfg.prior.move_hint,
-        );
+        let layout = ObsLayout::of(cfg, n);
         let inst_dims = inst.dims();
         let mut env = Self {
             cfg: cfg.clone(),

@@ -11,8 +11,8 @@
 //! | `arrived` | 1 | own UAV at its target | 0/1 |
 //! | `obstacle_dist` | 1 | distance field at own voxel | `min(d, r_o) / r_o` |
 //! | `clearance` | 6 | free voxels along +x,−x,+y,−y,+z,−z before an obstacle or the boundary | `min(c, ⌊r_o⌋) / ⌊r_o⌋` |
-//! | `others` | 5(N−1) | per other UAV (index order, self skipped): visible, dx, dy, dz, dist | flag; `/ r_o`; zeros when not visible (dist > r_o) |
-//! | `agent_id` | N | one-hot of own index | 0/1 |
+//! | `others` | 5(N−1) or 5K | per other UAV (index order, self skipped), or with `neighbours = K` the K nearest visible UAVs (nearest first, ties by index): visible, dx, dy, dz, dist | flag; `/ r_o`; zeros when not visible (dist > r_o) or for empty slots |
+//! | `agent_id` | N or 0 | one-hot of own index (absent with `agent_id = false`) | 0/1 |
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
 //! | `prior_move` | 6 | the move towards the first prior node (one-hot over +x,−x,+y,−y,+z,−z; only with `prior.move_hint`) | 0/1 |
 //! | `prior` | 5K | prior entries (see `prior.rs`), only when the prior is enabled | see `prior.rs` |
@@ -23,6 +23,7 @@
 //! State S_t: per UAV `[pos(3), target(3), rel_target(3), target_dist, arrived, obstacle_dist,
 //! flight/max_steps]` (13 floats, same normalisations), then `t / max_steps`.
 
+use crate::config::EnvConfig;
 use crate::env::{Env, NO_ACTION};
 use crate::grid::{Action, Dims};
 use crate::prior::{write_prior, PriorInput, PRIOR_ENTRY};
@@ -53,10 +54,17 @@ pub struct ObsLayout {
     pub obstacle_dist: usize,
     /// Clearance along the six moves (6).
     pub clearance: usize,
-    /// Other UAVs, [`OTHER_ENTRY`] floats each (5·(N−1)).
+    /// Other UAVs, [`OTHER_ENTRY`] floats each (`others_slots` of them).
     pub others: usize,
-    /// Agent id one-hot (N).
+    /// Number of other-UAV slots: N − 1 in index order, or K nearest with `neighbours = K`.
+    pub others_slots: usize,
+    /// Whether the slots hold the nearest visible UAVs (`neighbours = K`) rather than every
+    /// other UAV in index order.
+    pub nearest: bool,
+    /// Agent id one-hot (N floats, or none with `agent_id = false`).
     pub agent_id: usize,
+    /// N with the agent id, else 0.
+    pub agent_id_len: usize,
     /// Last action one-hot (7).
     pub last_action: usize,
     /// Move towards the first prior node, one-hot over the six moves (6, or 0 without
@@ -82,6 +90,31 @@ impl ObsLayout {
     /// The layout for `n_agents` UAVs, `prior_k` prior entries (0 = no prior) and, when
     /// `move_hint` and `prior_k > 0`, the six-float prior move before the prior entries.
     pub fn with_move_hint(n_agents: usize, prior_k: usize, move_hint: bool) -> Self {
+        Self::build(n_agents, prior_k, move_hint, None, true)
+    }
+
+    /// The layout an environment with `cfg` has on instances of `n_agents` UAVs.
+    pub fn of(cfg: &EnvConfig, n_agents: usize) -> Self {
+        let k = if cfg.prior.enabled { cfg.prior.k } else { 0 };
+        Self::build(
+            n_agents,
+            k,
+            cfg.prior.move_hint,
+            cfg.neighbours,
+            cfg.agent_id,
+        )
+    }
+
+    /// Every option: `neighbours` K-nearest slots (None: one per other UAV) and the agent id.
+    pub fn build(
+        n_agents: usize,
+        prior_k: usize,
+        move_hint: bool,
+        neighbours: Option<usize>,
+        agent_id: bool,
+    ) -> Self {
+        let others_slots = neighbours.unwrap_or(n_agents.saturating_sub(1));
+        let agent_id_len = if agent_id { n_agents } else { 0 };
         let pos = 0;
         let target = pos + 3;
         let rel_target = target + 3;
@@ -90,8 +123,8 @@ impl ObsLayout {
         let obstacle_dist = arrived + 1;
         let clearance = obstacle_dist + 1;
         let others = clearance + 6;
-        let agent_id = others + OTHER_ENTRY * n_agents.saturating_sub(1);
-        let last_action = agent_id + n_agents;
+        let agent_id = others + OTHER_ENTRY * others_slots;
+        let last_action = agent_id + agent_id_len;
         let prior_move = last_action + Action::COUNT;
         let prior_move_len = if move_hint && prior_k > 0 { 6 } else { 0 };
         let prior = prior_move + prior_move_len;
@@ -107,7 +140,10 @@ impl ObsLayout {
             obstacle_dist,
             clearance,
             others,
+            others_slots,
+            nearest: neighbours.is_some(),
             agent_id,
+            agent_id_len,
             last_action,
             prior_move,
             prior_move_len,
@@ -208,25 +244,25 @@ impl Env {
                 }
                 o[l.clearance + k] = c as f32 / rays as f32;
             }
-            let mut slot = 0;
-            for j in 0..n {
-                if j == i {
-                    continue;
+            if l.nearest {
+                self.write_nearest(i, p, o);
+            } else {
+                let mut slot = 0;
+                for j in 0..n {
+                    if j == i {
+                        continue;
+                    }
+                    let q = self.pos[j];
+                    let d2 = p.dist2(q) as f32;
+                    if d2 <= r2 {
+                        write_other(&mut o[l.others + slot * OTHER_ENTRY..], p, q, r);
+                    }
+                    slot += 1;
                 }
-                let q = self.pos[j];
-                let d2 = p.dist2(q) as f32;
-                if d2 <= r2 {
-                    let e =
-                        &mut o[l.others + slot * OTHER_ENTRY..l.others + (slot + 1) * OTHER_ENTRY];
-                    e[0] = 1.0;
-                    e[1] = (q.x - p.x) as f32 / r;
-                    e[2] = (q.y - p.y) as f32 / r;
-                    e[3] = (q.z - p.z) as f32 / r;
-                    e[4] = d2.sqrt() / r;
-                }
-                slot += 1;
             }
-            o[l.agent_id + i] = 1.0;
+            if l.agent_id_len > 0 {
+                o[l.agent_id + i] = 1.0;
+            }
             if self.last_action[i] != NO_ACTION {
                 o[l.last_action + self.last_action[i] as usize] = 1.0;
             }
@@ -246,6 +282,36 @@ impl Env {
                     o[l.prior_move + m] = 1.0;
                 }
             }
+        }
+    }
+
+    /// Fills the K neighbour slots of UAV `i` at `p` with the nearest visible UAVs, nearest
+    /// first, ties by lower index. Selection by repeated scans for the next (distance, index)
+    /// pair after the last one written: O(K·N) and no allocation.
+    fn write_nearest(&self, i: usize, p: crate::grid::Pos, o: &mut [f32]) {
+        let l = &self.layout;
+        let r = self.cfg.perception_radius;
+        let r2 = r * r;
+        let mut last: Option<(i64, usize)> = None;
+        for slot in 0..l.others_slots {
+            let mut best: Option<(i64, usize)> = None;
+            for (j, &q) in self.pos.iter().enumerate() {
+                let key = (p.dist2(q), j);
+                if j == i || key.0 as f32 > r2 || last.is_some_and(|b| key <= b) {
+                    continue;
+                }
+                if best.is_none_or(|b| key < b) {
+                    best = Some(key);
+                }
+            }
+            let Some(key) = best else { break };
+            write_other(
+                &mut o[l.others + slot * OTHER_ENTRY..],
+                p,
+                self.pos[key.1],
+                r,
+            );
+            last = Some(key);
         }
     }
 
@@ -297,6 +363,15 @@ impl Env {
     }
 }
 
+/// One other-UAV entry: visible flag, offset and distance in units of r_o.
+fn write_other(e: &mut [f32], p: crate::grid::Pos, q: crate::grid::Pos, r: f32) {
+    e[0] = 1.0;
+    e[1] = (q.x - p.x) as f32 / r;
+    e[2] = (q.y - p.y) as f32 / r;
+    e[3] = (q.z - p.z) as f32 / r;
+    e[4] = (p.dist2(q) as f32).sqrt() / r;
+}
+
 /// The move (index 0..6: +x, −x, +y, −y, +z, −z) along the axis of the largest component of
 /// `offset` (ties: x before y before z), towards its sign. For the first prior node, which is
 /// adjacent whenever the UAV is on its path, this is the path's next move.
@@ -330,6 +405,111 @@ mod tests {
         let h = ObsLayout::with_move_hint(4, 8, true);
         assert_eq!((h.prior_move, h.prior, h.obs_dim), (44, 50, 90));
         assert_eq!(ObsLayout::with_move_hint(4, 0, true).obs_dim, 44);
+    }
+
+    /// Five UAVs on an empty 8³ grid around UAV 0 at (3,3,3): UAV 1 two voxels away, 2 one
+    /// voxel, 3 two voxels (ties with 1: lower index first), 4 out of sight (distance 5).
+    fn crowd(cfg: &EnvConfig) -> Env {
+        use crate::astar::AstarOptions;
+        use crate::grid::{Grid, Pos};
+        use crate::scenario::Scenario;
+        use crate::world::Instance;
+        let starts = vec![
+            Pos::new(3, 3, 3),
+            Pos::new(5, 3, 3),
+            Pos::new(3, 4, 3),
+            Pos::new(3, 3, 1),
+            Pos::new(0, 7, 7),
+        ];
+        let targets = vec![
+            Pos::new(7, 7, 7),
+            Pos::new(7, 0, 0),
+            Pos::new(0, 7, 0),
+            Pos::new(0, 0, 7),
+            Pos::new(7, 0, 7),
+        ];
+        let inst = Instance::from_parts(
+            Grid::empty(Dims::cube(8)),
+            Scenario { starts, targets },
+            AstarOptions::default(),
+        )
+        .unwrap();
+        Env::new(cfg, std::sync::Arc::new(inst), false).unwrap()
+    }
+
+    fn obs_of(e: &Env) -> Vec<f32> {
+        let mut o = vec![f32::NAN; 5 * e.layout().obs_dim];
+        e.write_obs(&mut o);
+        o
+    }
+
+    #[test]
+    fn nearest_neighbours_are_sorted_and_padded() {
+        let cfg = EnvConfig {
+            neighbours: Some(3),
+            agent_id: false,
+            ..EnvConfig::default()
+        };
+        let e = crowd(&cfg);
+        let l = *e.layout();
+        assert_eq!((l.others_slots, l.agent_id_len), (3, 0));
+        assert_eq!(l.last_action, l.agent_id);
+        let o = obs_of(&e);
+        let slot = |k: usize| o[l.others + 5 * k..l.others + 5 * (k + 1)].to_vec();
+        // Nearest first: UAV 2 (0,1,0), then the tie at distance 2 in index order: 1, then 3.
+        assert_eq!(slot(0), vec![1.0, 0.0, 1.0 / 3.0, 0.0, 1.0 / 3.0]);
+        assert_eq!(slot(1), vec![1.0, 2.0 / 3.0, 0.0, 0.0, 2.0 / 3.0]);
+        assert_eq!(slot(2), vec![1.0, 0.0, 0.0, -2.0 / 3.0, 2.0 / 3.0]);
+        // With more slots than visible UAVs the rest stay zero (UAV 4 is out of sight).
+        let wide = EnvConfig {
+            neighbours: Some(6),
+            ..cfg.clone()
+        };
+        let e = crowd(&wide);
+        let l6 = *e.layout();
+        let o6 = obs_of(&e);
+        assert_eq!(&o6[l6.others..l6.others + 15], &o[l.others..l.others + 15]);
+        assert!(o6[l6.others + 15..l6.others + 30].iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn nearest_layout_does_not_depend_on_n() {
+        let cfg = EnvConfig {
+            neighbours: Some(4),
+            agent_id: false,
+            ..EnvConfig::default()
+        };
+        assert!(cfg.obs_independent_of_n());
+        let dims: Vec<usize> = [1, 4, 16]
+            .iter()
+            .map(|&n| ObsLayout::of(&cfg, n).obs_dim)
+            .collect();
+        assert!(dims.iter().all(|&d| d == dims[0]));
+        // The paper's layout grows with N (other-UAV slots and the agent id).
+        let paper = EnvConfig::default();
+        assert!(!paper.obs_independent_of_n());
+        assert_eq!(
+            ObsLayout::of(&paper, 8).obs_dim - ObsLayout::of(&paper, 4).obs_dim,
+            4 * OTHER_ENTRY + 4
+        );
+        // The default layout is the one every existing run used.
+        assert_eq!(
+            ObsLayout::of(&paper, 4),
+            ObsLayout::with_move_hint(4, 8, true)
+        );
+    }
+
+    #[test]
+    fn index_order_slots_are_unchanged() {
+        // Without `neighbours` slot j holds UAV j+1 (self skipped) whether visible or not.
+        let e = crowd(&EnvConfig::default());
+        let l = *e.layout();
+        let o = obs_of(&e);
+        let slot = |k: usize| o[l.others + 5 * k..l.others + 5 * (k + 1)].to_vec();
+        assert_eq!(slot(0), vec![1.0, 2.0 / 3.0, 0.0, 0.0, 2.0 / 3.0]);
+        assert_eq!(slot(1), vec![1.0, 0.0, 1.0 / 3.0, 0.0, 1.0 / 3.0]);
+        assert_eq!(slot(3), vec![0.0; 5]);
+        assert_eq!(&o[l.agent_id..l.agent_id + 5], &[1.0, 0.0, 0.0, 0.0, 0.0]);
     }
 
     #[test]

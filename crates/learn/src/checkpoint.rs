@@ -312,6 +312,18 @@ pub fn load_weights(dir: &Path, learner: &mut QLearner) -> Result<(), LearnError
     Ok(())
 }
 
+/// Loads only the online parameters of the checkpoint in `dir` (full or weights-only, see
+/// `weights.rs`) into `learner`, for evaluation: the Adam state stays fresh and the target
+/// network gets a copy of the online weights.
+pub fn load_params(dir: &Path, learner: &mut QLearner) -> Result<(), LearnError> {
+    let d = readable(dir)?;
+    let p = d.join("model.safetensors");
+    load_checkpoint(&p, &mut learner.params, None).map_err(nn(&p))?;
+    learner.target.copy_values_from(&learner.params)?;
+    learner.updates = load_state(&d)?.updates;
+    Ok(())
+}
+
 /// Loads everything of a full checkpoint except the learner's tensors (see [`load_weights`]).
 pub fn load_full(dir: &Path) -> Result<Restored, LearnError> {
     let d = readable(dir)?;

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pgl_env::{
-    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, Outcome, Suite, SuiteFile, SuiteRef,
-    TrajectoryFile,
+    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, ObsLayout, Outcome, Suite, SuiteFile,
+    SuiteRef, TrajectoryFile,
 };
 
 use crate::agent::AgentState;
@@ -233,8 +233,11 @@ pub fn evaluate_checkpoint(
     evaluate_checkpoint_on(dir, instances, suite_ref)
 }
 
-/// Greedy evaluation of a checkpoint (or run directory) on `instances`, decoded from the suite
-/// that `suite_ref` names (the trajectories refer to it).
+/// Greedy evaluation of a checkpoint (or run directory, or weights-only checkpoint) on
+/// `instances`, decoded from the suite that `suite_ref` names (the trajectories refer to it).
+/// The suite may have another number of UAVs than the run was trained with when the run's
+/// observation does not depend on it ([`EnvConfig::obs_independent_of_n`]): evaluation acts
+/// with the agent network alone, the mixer (or critic) is never used.
 pub fn evaluate_checkpoint_on(
     dir: &Path,
     instances: Vec<Instance>,
@@ -242,25 +245,58 @@ pub fn evaluate_checkpoint_on(
 ) -> Result<(EvalResult, TrajectoryFile), LearnError> {
     let ck = resolve_checkpoint(dir)?;
     let cfg = checkpoint::load_config(&ck)?;
-    let env_cfg = cfg.env_config();
+    let trained = cfg.env_config();
+    let n_trained = trained.world.scenario.n_uavs;
+    let n_suite = instances.first().map_or(n_trained, |i| i.n_uavs());
+    let env_cfg = config_for_suite(&trained, n_suite)?;
     let mut ev = Evaluator::new(&env_cfg, instances)?;
-    let (n_agents, obs_dim, state_dim) = ev.dims();
+    let layout = ObsLayout::of(&trained, n_trained);
+    if ev.dims().1 != layout.obs_dim {
+        return Err(LearnError::Shape(format!(
+            "the suite gives observations of {} floats, the checkpoint's network takes {}",
+            ev.dims().1,
+            layout.obs_dim
+        )));
+    }
     let dims = NetDims {
-        n_agents,
-        obs_dim,
-        state_dim,
+        n_agents: n_trained,
+        obs_dim: layout.obs_dim,
+        state_dim: layout.state_dim,
     };
     let result = if cfg.algo == Algo::Mappo {
         let mut learner = MappoLearner::new(&cfg, dims, cfg.seed)?;
-        crate::mappo::checkpoint::load_weights(&ck, &mut learner)?;
+        crate::mappo::checkpoint::load_params(&ck, &mut learner)?;
         ev.run(&learner)?
     } else {
         let mut learner = QLearner::new(cfg.algo.spec(), dims, &cfg, cfg.seed)?;
-        checkpoint::load_weights(&ck, &mut learner)?;
+        checkpoint::load_params(&ck, &mut learner)?;
         ev.run(&learner)?
     };
     let file = TrajectoryFile::new(suite_ref, cfg.algo.name(), ev.trajectories());
     Ok((result, file))
+}
+
+/// The environment configuration to evaluate a run trained with `trained` on a suite of
+/// `n_suite` UAVs: the same, with the suite's UAV count when the observation allows it.
+pub fn config_for_suite(trained: &EnvConfig, n_suite: usize) -> Result<EnvConfig, LearnError> {
+    let n_trained = trained.world.scenario.n_uavs;
+    if n_suite == n_trained {
+        return Ok(trained.clone());
+    }
+    if !trained.obs_independent_of_n() {
+        let neighbours = trained
+            .neighbours
+            .map_or("absent (one slot per other UAV)".to_string(), |k| {
+                k.to_string()
+            });
+        return Err(LearnError::Env(format!(
+            "the suite has {n_suite} UAVs but the checkpoint was trained with {n_trained}, on an observation that depends on the number of UAVs (env.neighbours {neighbours}, env.agent_id {}); a policy runs on other numbers of UAVs only when trained with env.neighbours = K and env.agent_id = false (experiments/traffic-*.toml)",
+            trained.agent_id
+        )));
+    }
+    let mut cfg = trained.clone();
+    cfg.world.scenario.n_uavs = n_suite;
+    Ok(cfg)
 }
 
 /// Keeps the state rows of the environments flagged in `keep` (`n` rows each).

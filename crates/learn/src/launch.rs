@@ -31,6 +31,13 @@ impl AnyTrainer {
     /// Continues the run in `root` with the learner its `last` checkpoint names (its
     /// `config.toml` when it has no checkpoint yet: the loop then restarts from step 0).
     pub fn resume(root: &Path) -> Result<Self, LearnError> {
+        if crate::weights::is_weights_only(root) {
+            return Err(LearnError::Checkpoint(format!(
+                "{} holds published weights only (pglqmix export-weights: no optimiser state, replay buffer or run directory); training cannot resume from it, `pglqmix eval --checkpoint {}` scores it",
+                root.display(),
+                root.display()
+            )));
+        }
         let last = root.join("checkpoints").join("last");
         let config = root.join("config.toml");
         let cfg = if crate::checkpoint::exists(&last) {

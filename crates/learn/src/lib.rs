@@ -14,6 +14,7 @@
 //! - [`trainer`], [`rundir`], [`checkpoint`]: the training loop, run directories
 //!   (config, metrics.csv, summary) and exact-resume checkpoints; [`runlock`]: one process per
 //!   run directory; [`memory`]: the memory a config needs, checked before anything is built.
+//! - [`weights`]: weights-only checkpoints, the form trained policies are published in.
 //! - [`mappo`]: recurrent MAPPO, the on-policy baseline, with its own storage and loop;
 //!   [`launch`]: `AnyTrainer`, which picks the loop of a run's `algo`.
 //!
@@ -37,6 +38,7 @@ pub mod rundir;
 pub mod runlock;
 mod toml_float;
 pub mod trainer;
+pub mod weights;
 
 pub use algo::{AgentKind, Algo, AlgoSpec, MixerKind};
 pub use config::{ConfigError, RunOverrides, TrainConfig};

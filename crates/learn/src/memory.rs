@@ -38,8 +38,7 @@ impl Estimate {
 pub fn estimate(cfg: &TrainConfig) -> Estimate {
     let env = cfg.env_config();
     let n = env.world.scenario.n_uavs as f64;
-    let k = if env.prior.enabled { env.prior.k } else { 0 };
-    let layout = ObsLayout::with_move_hint(env.world.scenario.n_uavs, k, env.prior.move_hint);
+    let layout = ObsLayout::of(&env, env.world.scenario.n_uavs);
     let (obs, state) = (layout.obs_dim as f64, layout.state_dim as f64);
     let t = env.max_steps as f64;
     // Per step: f32 observations and state, u8 action masks; per transition: u8 actions and

@@ -14,7 +14,8 @@
 //!   of Tables 2 and 3);
 //! - paths: [`traj`] (suite and trajectory files of `pgl-env`) → [`episodes`] → [`bspline`]
 //!   (smoothing) and [`clearance`] (exact obstacle distance) → [`paths`] (one episode) →
-//!   [`path_table`] (Table 4) and [`gap`] (optimality gap against CBS);
+//!   [`path_table`] (Table 4), [`gap`] (optimality gap against CBS) and [`failures`] (failed
+//!   episodes by their first violation);
 //! - output: [`stats`] (mean ± std), [`tables`] (Markdown/CSV), [`svg`] and [`plots`]
 //!   (SVG figures), [`png`] (the same figures and an isometric still as PNG, with plotters), [`io`] (atomic writes), and [`pipeline`], the two jobs end to end that the
 //!   `pglqmix report` command calls;
@@ -28,6 +29,7 @@ pub mod clearance;
 pub mod curve;
 pub mod episodes;
 pub mod error;
+pub mod failures;
 pub mod gap;
 pub mod io;
 pub mod metrics_csv;

@@ -17,6 +17,7 @@ use pgl_env::Pos;
 use crate::bspline::SmoothedPath;
 use crate::curve::CurveSpec;
 use crate::error::{ReportError, Result};
+use crate::failures::{count_failures, failure_table};
 use crate::gap::{gap_table, optimality_gap};
 use crate::io::write_atomic;
 use crate::metrics_csv::{RETURN_COLUMN, SUCCESS_COLUMN};
@@ -365,6 +366,18 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
         md.push_str(&t.to_markdown());
         o.table(&req.out, "gap", &t)?;
     }
+    // The rules' collision distance of every suite: the environment's default (the paper's
+    // d_min = 1 voxel), which the validator uses too.
+    let d_min = pgl_env::EnvConfig::default().d_min;
+    let failures: Vec<_> = measured_inputs
+        .iter()
+        .zip(&files)
+        .map(|(s, f)| count_failures(s, f, &suite.maps, &suite.targets, d_min))
+        .collect();
+    let t = failure_table(&failures);
+    md.push('\n');
+    md.push_str(&t.to_markdown());
+    o.table(&req.out, "failures", &t)?;
     o.markdown = md.clone();
     o.write(&req.out, "paths.md", &md)?;
 

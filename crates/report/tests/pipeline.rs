@@ -82,13 +82,15 @@ fn paths_report_on_an_exported_suite() {
     };
     let o = paths_report(&req).unwrap();
     assert!(o.markdown.contains("Optimality gap against CBS"));
-    assert_eq!(o.files.len(), 11);
+    assert!(o.markdown.contains("Failures by first violation"));
+    assert_eq!(o.files.len(), 12);
     for name in [
         "paths.md",
         "table4_smoothed.csv",
         "table4_raw.csv",
         "episodes.csv",
         "gap.csv",
+        "failures.csv",
         "episode1_qmix.svg",
         "episode1_cbs.svg",
     ] {

@@ -2,6 +2,7 @@
 
 pub mod debug;
 pub mod eval;
+pub mod export;
 pub mod plan;
 pub mod report;
 pub mod suite;

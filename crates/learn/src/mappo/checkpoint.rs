@@ -132,11 +132,33 @@ pub fn load_weights(dir: &Path, learner: &mut MappoLearner) -> Result<(), LearnE
     load_checkpoint(&p, &mut learner.actor_ps, Some(&mut learner.actor_opt)).map_err(nn(&p))?;
     let p = d.join("critic.safetensors");
     load_checkpoint(&p, &mut learner.critic_ps, Some(&mut learner.critic_opt)).map_err(nn(&p))?;
-    let p = d.join("value_norm.json");
-    let bytes = std::fs::read(&p).map_err(|e| LearnError::io(&p, e))?;
-    learner.value_norm = serde_json::from_slice::<NormRecord>(&bytes)
+    learner.value_norm = read_value_norm(&d.join("value_norm.json"))?;
+    learner.updates = load_state(&d)?.updates;
+    Ok(())
+}
+
+/// The value normaliser saved at `p`.
+fn read_value_norm(p: &Path) -> Result<ValueNorm, LearnError> {
+    let bytes = std::fs::read(p).map_err(|e| LearnError::io(p, e))?;
+    Ok(serde_json::from_slice::<NormRecord>(&bytes)
         .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?
-        .restore();
+        .restore())
+}
+
+/// Loads only the parameters (actor, and critic when present) and the value normaliser of the
+/// checkpoint in `dir` (full or weights-only), for evaluation; the Adam states stay fresh.
+pub fn load_params(dir: &Path, learner: &mut MappoLearner) -> Result<(), LearnError> {
+    let d = readable(dir)?;
+    let p = d.join("model.safetensors");
+    load_checkpoint(&p, &mut learner.actor_ps, None).map_err(nn(&p))?;
+    let p = d.join("critic.safetensors");
+    if p.exists() {
+        load_checkpoint(&p, &mut learner.critic_ps, None).map_err(nn(&p))?;
+    }
+    let p = d.join("value_norm.json");
+    if p.exists() {
+        learner.value_norm = read_value_norm(&p)?;
+    }
     learner.updates = load_state(&d)?.updates;
     Ok(())
 }
