@@ -262,62 +262,6 @@ pub fn bfs_distances(grid: &Grid, start: Pos) -> Vec<u32> {
     dist
 }
 
-/// [`bfs_distances`] on flat indices: an index queue, neighbours by index offsets, no
-/// per-voxel position arithmetic beyond the boundary test. Same result (tested); this is the
-/// one the instances' geodesic target fields use (4 per instance).
-pub fn bfs_field(grid: &Grid, start: Pos) -> Vec<u32> {
-    let d = grid.dims();
-    let mut dist = vec![u32::MAX; d.len()];
-    if !grid.is_free(start) {
-        return dist;
-    }
-    let blocked = grid.blocked();
-    let (nx, ny, nz) = (d.nx, d.ny, d.nz);
-    // Queue entries are packed coordinates (10 bits per axis, so no division per voxel and a
-    // quarter of the memory of index + coordinates); wider grids take the reference BFS.
-    if nx > 1024 || ny > 1024 || nz > 1024 {
-        return bfs_distances(grid, start);
-    }
-    let pack = |x: usize, y: usize, z: usize| (x | (y << 10) | (z << 20)) as u32;
-    let mut queue: Vec<u32> = Vec::with_capacity(d.len());
-    dist[d.index(start)] = 0;
-    queue.push(pack(start.x as usize, start.y as usize, start.z as usize));
-    let mut head = 0;
-    while head < queue.len() {
-        let c = queue[head] as usize;
-        head += 1;
-        let (x, y, z) = (c & 1023, (c >> 10) & 1023, c >> 20);
-        let i = x + nx * (y + ny * z);
-        let next = dist[i] + 1;
-        let mut visit = |x: usize, y: usize, z: usize| {
-            let j = x + nx * (y + ny * z);
-            if dist[j] == u32::MAX && !blocked[j] {
-                dist[j] = next;
-                queue.push(pack(x, y, z));
-            }
-        };
-        if x + 1 < nx {
-            visit(x + 1, y, z);
-        }
-        if x > 0 {
-            visit(x - 1, y, z);
-        }
-        if y + 1 < ny {
-            visit(x, y + 1, z);
-        }
-        if y > 0 {
-            visit(x, y - 1, z);
-        }
-        if z + 1 < nz {
-            visit(x, y, z + 1);
-        }
-        if z > 0 {
-            visit(x, y, z - 1);
-        }
-    }
-    dist
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -332,24 +276,6 @@ mod tests {
             assert_eq!(w[0].manhattan(w[1]), 1, "non-adjacent step {w:?}");
         }
         assert!(path.iter().all(|&p| grid.is_free(p)));
-    }
-
-    #[test]
-    fn flat_bfs_equals_the_reference_bfs() {
-        let mut rng = ChaCha8Rng::seed_from_u64(21);
-        for size in [1usize, 2, 5, 9] {
-            for _ in 0..6 {
-                let d = Dims::new(size, size + 1, size + 2);
-                let mut g = Grid::empty(d);
-                for i in 0..d.len() {
-                    if rng.gen_bool(0.3) {
-                        g.set_blocked(d.pos(i), true);
-                    }
-                }
-                let start = d.pos(rng.gen_range(0..d.len()));
-                assert_eq!(bfs_field(&g, start), bfs_distances(&g, start));
-            }
-        }
     }
 
     #[test]

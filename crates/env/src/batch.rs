@@ -60,7 +60,7 @@ struct TrainPool {
 
 impl TrainPool {
     fn new(cfg: &EnvConfig, seed: u64) -> Result<Self, EnvError> {
-        let mut stream = TrainStream::new(cfg.world.clone(), seed)?;
+        let mut stream = TrainStream::with_mix(cfg.world.clone(), cfg.train_mix.clone(), seed)?;
         let slots = (0..cfg.train_pool_size)
             .map(|_| stream.next_instance().map(Arc::new))
             .collect::<Result<_, _>>()?;

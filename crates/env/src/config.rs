@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::EnvError;
-use crate::world::WorldConfig;
+use crate::world::{WorldConfig, WorldMix};
 
 /// The environment configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -58,6 +58,10 @@ pub struct EnvConfig {
     /// fresh instances per step (a fresh 40³ instance costs milliseconds, docs/perf/env.md)
     /// even when a random early policy ends episodes within a few steps.
     pub train_pool_refresh_steps: usize,
+    /// Training maps from several world families (ours; default empty = the world alone, as
+    /// the paper trains): `train_mix.placements`, `.densities` and `.kinds` are drawn per
+    /// training instance (see `WorldMix`). The evaluation suite keeps the world's family.
+    pub train_mix: WorldMix,
 }
 
 impl Default for EnvConfig {
@@ -77,6 +81,7 @@ impl Default for EnvConfig {
             agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
+            train_mix: WorldMix::default(),
         }
     }
 }
@@ -162,6 +167,7 @@ impl EnvConfig {
         if self.train_pool_refresh_steps == 0 {
             return Err(EnvError::config("train_pool_refresh_steps", "must be >= 1"));
         }
+        self.train_mix.validate(&self.world)?;
         Ok(())
     }
 }

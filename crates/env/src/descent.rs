@@ -17,7 +17,7 @@ use crate::grid::{Dims, Pos};
 /// Writes the path from `start` down `field` to the voxel where the field is 0 (start and end
 /// included) into `out` and returns `true`; returns `false` with `out` empty when `start` is off
 /// the grid or unreachable (`u32::MAX`). `field` must be a BFS field of 6-connected unit moves
-/// on a grid of `dims` ([`crate::astar::bfs_field`]).
+/// on a grid of `dims` ([`crate::bfs::bfs_field`]).
 pub fn descend(field: &[u32], dims: Dims, start: Pos, out: &mut Vec<Pos>) -> bool {
     out.clear();
     if !dims.contains(start) {
@@ -67,7 +67,8 @@ pub fn descend(field: &[u32], dims: Dims, start: Pos, out: &mut Vec<Pos>) -> boo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::astar::{astar, bfs_field};
+    use crate::astar::astar;
+    use crate::bfs::bfs_field;
     use crate::gen::{generate_map, MapConfig, ObstacleKind};
     use crate::grid::Grid;
     use rand::{Rng, SeedableRng};

@@ -13,6 +13,7 @@
 pub mod astar;
 pub mod atomic;
 pub mod batch;
+pub mod bfs;
 pub mod config;
 pub mod descent;
 pub mod distance;
@@ -56,4 +57,6 @@ pub use trajectory::{
     ClaimedMetrics, EpisodeTrajectory, Outcome, SuiteRef, TrajectoryFile, TRAJECTORY_FORMAT,
     TRAJECTORY_VERSION,
 };
-pub use world::{instance_seed, make_instance, Instance, Stream, Suite, TrainStream, WorldConfig};
+pub use world::{
+    instance_seed, make_instance, Instance, Stream, Suite, TrainStream, WorldConfig, WorldMix,
+};

@@ -15,9 +15,9 @@ use serde::{Deserialize, Serialize};
 use crate::astar::{AstarOptions, AstarSearcher};
 use crate::distance::DistanceField;
 use crate::error::EnvError;
-use crate::gen::{generate_map, MapConfig};
+use crate::gen::{generate_map, MapConfig, ObstacleKind};
 use crate::grid::{Dims, Grid, Pos};
-use crate::scenario::{place_scenario, Scenario, ScenarioConfig};
+use crate::scenario::{place_scenario, Placement, Scenario, ScenarioConfig};
 
 /// Everything that makes an instance, apart from its seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
@@ -141,11 +141,8 @@ impl Instance {
 
 /// One BFS distance field per target (see [`Instance::target_fields`]).
 pub fn target_fields(grid: &Grid, scenario: &Scenario) -> Vec<Vec<u32>> {
-    scenario
-        .targets
-        .iter()
-        .map(|&t| crate::astar::bfs_field(grid, t))
-        .collect()
+    let mut fields = crate::bfs::BfsFields::new(grid);
+    scenario.targets.iter().map(|&t| fields.field(t)).collect()
 }
 
 /// Maps tried per instance before giving up (a map whose free space cannot host the scenario
@@ -272,10 +269,91 @@ impl Suite {
     }
 }
 
+/// Families of training worlds: each training instance draws its placement, obstacle density
+/// and obstacle kind uniformly from these lists, from its own seed (so the same seed gives the
+/// same instance). An empty list keeps the world's own value; all empty (the default) trains on
+/// the world alone, as the paper does. Evaluation suites are not affected: they keep the
+/// world's one family.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldMix {
+    /// Start and target placements to draw from.
+    pub placements: Vec<Placement>,
+    /// Obstacle densities to draw from, each in `[0, 1)`.
+    pub densities: Vec<f64>,
+    /// Obstacle kinds to draw from.
+    pub kinds: Vec<ObstacleKind>,
+}
+
+impl WorldMix {
+    /// Whether the mix is the world alone (every list empty).
+    pub fn is_empty(&self) -> bool {
+        self.placements.is_empty() && self.densities.is_empty() && self.kinds.is_empty()
+    }
+
+    /// Number of families (the product of the non-empty list lengths).
+    pub fn families(&self) -> usize {
+        self.placements.len().max(1) * self.densities.len().max(1) * self.kinds.len().max(1)
+    }
+
+    /// Family `i` of `base` (`i < self.families()`; placements vary slowest, kinds fastest).
+    pub fn family(&self, base: &WorldConfig, i: usize) -> WorldConfig {
+        let (nd, nk) = (self.densities.len().max(1), self.kinds.len().max(1));
+        let mut w = base.clone();
+        if let Some(&p) = self.placements.get(i / (nd * nk)) {
+            w.scenario.placement = p;
+        }
+        if let Some(&d) = self.densities.get((i / nk) % nd) {
+            w.map.density = d;
+        }
+        if let Some(&k) = self.kinds.get(i % nk) {
+            w.map.kind = k;
+        }
+        w
+    }
+
+    /// The family of the instance with seed `seed`: a SplitMix64 hash of the seed, so it is
+    /// independent of the instance's own random stream.
+    pub fn family_of_seed(&self, seed: u64) -> usize {
+        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z % self.families() as u64) as usize
+    }
+
+    /// Checks every family of `base`; errors name the field `train_mix`, where the
+    /// environment configuration holds the mix.
+    pub fn validate(&self, base: &WorldConfig) -> Result<(), EnvError> {
+        for &d in &self.densities {
+            if !(0.0..1.0).contains(&d) {
+                return Err(EnvError::config(
+                    "train_mix.densities",
+                    format!("each density must be in [0, 1), got {d}"),
+                ));
+            }
+        }
+        for i in 0..self.families() {
+            let w = self.family(base, i);
+            w.map.validate().map_err(|e| {
+                EnvError::config(
+                    "train_mix",
+                    format!(
+                        "family (placement {:?}, density {}, kind {:?}) is invalid: {e}",
+                        w.scenario.placement, w.map.density, w.map.kind
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+}
+
 /// Training instances from the training seed stream (disjoint from every suite's).
 #[derive(Clone, Debug)]
 pub struct TrainStream {
     world: WorldConfig,
+    mix: WorldMix,
     seed: u64,
     next: u64,
 }
@@ -283,10 +361,18 @@ pub struct TrainStream {
 impl TrainStream {
     /// The stream of training instances for `seed`; validates the world config.
     pub fn new(world: WorldConfig, seed: u64) -> Result<Self, EnvError> {
+        Self::with_mix(world, WorldMix::default(), seed)
+    }
+
+    /// The stream of training instances for `seed`, each from a family of `mix` (see
+    /// [`WorldMix`]); validates the world and every family.
+    pub fn with_mix(world: WorldConfig, mix: WorldMix, seed: u64) -> Result<Self, EnvError> {
         world.map.validate()?;
         world.scenario.validate()?;
+        mix.validate(&world)?;
         Ok(Self {
             world,
+            mix,
             seed,
             next: 0,
         })
@@ -306,7 +392,12 @@ impl TrainStream {
     pub fn next_instance(&mut self) -> Result<Instance, EnvError> {
         let s = instance_seed(Stream::Train, self.seed, self.next);
         self.next += 1;
-        make_instance(&self.world, s)
+        if self.mix.is_empty() {
+            make_instance(&self.world, s)
+        } else {
+            let family = self.mix.family(&self.world, self.mix.family_of_seed(s));
+            make_instance(&family, s)
+        }
     }
 }
 
@@ -339,6 +430,62 @@ mod tests {
                     [inst.grid.dims().index(*p.last().unwrap())]
             );
         }
+    }
+
+    #[test]
+    fn a_training_mix_draws_every_family_reproducibly() {
+        let world = WorldConfig::cube(10);
+        let mix = WorldMix {
+            placements: vec![Placement::Uniform, Placement::Cross],
+            densities: vec![0.05, 0.2],
+            kinds: vec![ObstacleKind::Urban, ObstacleKind::Clutter],
+        };
+        assert_eq!(mix.families(), 8);
+        let f = mix.family(&world, 5); // cross (5 / 4 = 1), density 0.05 ((5 / 2) % 2 = 0), clutter
+        assert_eq!(f.scenario.placement, Placement::Cross);
+        assert_eq!(f.map.density, 0.05);
+        assert_eq!(f.map.kind, ObstacleKind::Clutter);
+        let draw = |n: usize| {
+            let mut s = TrainStream::with_mix(world.clone(), mix.clone(), 3).unwrap();
+            (0..n)
+                .map(|_| s.next_instance().unwrap())
+                .collect::<Vec<_>>()
+        };
+        let (a, b) = (draw(48), draw(48));
+        assert_eq!(a, b, "the same seed gives the same instances");
+        let mut seen = std::collections::HashSet::new();
+        for inst in &a {
+            let i = mix.family_of_seed(inst.seed.unwrap());
+            seen.insert(i);
+            // Each instance is exactly its family's instance of that seed.
+            let fam = mix.family(&world, i);
+            assert_eq!(*inst, make_instance(&fam, inst.seed.unwrap()).unwrap());
+        }
+        assert_eq!(seen.len(), 8, "48 draws cover the 8 families");
+    }
+
+    #[test]
+    fn an_empty_mix_is_the_world_alone() {
+        let world = WorldConfig::cube(10);
+        let mut plain = TrainStream::new(world.clone(), 5).unwrap();
+        let mut mixed = TrainStream::with_mix(world, WorldMix::default(), 5).unwrap();
+        for _ in 0..4 {
+            assert_eq!(
+                plain.next_instance().unwrap(),
+                mixed.next_instance().unwrap()
+            );
+        }
+    }
+
+    #[test]
+    fn a_bad_mix_names_the_field() {
+        let mix = WorldMix {
+            densities: vec![0.1, -0.5],
+            ..WorldMix::default()
+        };
+        let e = TrainStream::with_mix(WorldConfig::cube(10), mix, 1).unwrap_err();
+        assert!(e.to_string().contains("train_mix.densities"), "{e}");
+        assert!(e.to_string().contains("-0.5"), "{e}");
     }
 
     #[test]

@@ -26,6 +26,9 @@ pub enum ConfigError {
     },
     #[error("invalid config value `{field}`: {reason}")]
     Invalid { field: &'static str, reason: String },
+    /// A field of the environment configuration, named by its path (`env.…`).
+    #[error("invalid config value `{field}`: {reason}")]
+    InvalidEnv { field: String, reason: String },
 }
 
 /// Reads a config file's text.
@@ -510,12 +513,16 @@ impl TrainConfig {
         if let Err((field, reason)) = self.mappo.check() {
             return bad(field, reason);
         }
-        self.env_config()
-            .validate()
-            .map_err(|e| ConfigError::Invalid {
+        self.env_config().validate().map_err(|e| match e {
+            pgl_env::EnvError::InvalidConfig { field, reason } => ConfigError::InvalidEnv {
+                field: format!("env.{field}"),
+                reason,
+            },
+            e => ConfigError::Invalid {
                 field: "env",
                 reason: e.to_string(),
-            })
+            },
+        })
     }
 
     /// The environment configuration of this run: `env` with the map set to the `grid`³ cube,
