@@ -2,8 +2,11 @@
 //! the nearest obstacle. It feeds the observation (nearest-obstacle distance), the prior score ω,
 //! the soft obstacle penalty ρ_o and the optional clearance cost of A*.
 //!
-//! Algorithm: the separable exact squared EDT of Felzenszwalb & Huttenlocher (2012), one 1D
-//! lower-envelope-of-parabolas pass per axis (x, then y, then z), O(len) in total.
+//! Algorithm: the separable exact squared EDT, one 1D pass per axis (x, then y, then z). Along
+//! x the occupancy is binary and two scans per row suffice. Along y and z, an axis of at most 64
+//! voxels (every grid of the paper) takes a whole slab at once, minimising over nearby rows of
+//! contiguous x-values with an exact early stop (vectorised; `slab_pass`); a longer axis takes
+//! the lower envelope of parabolas of Felzenszwalb & Huttenlocher (2012) per line, O(len).
 //!
 //! Boundary handling: by default ([`DistanceField::new`]) the outside of the grid counts as
 //! obstacle, because leaving the grid is a collision exactly like entering an obstacle. It is
@@ -35,8 +38,8 @@ impl DistanceField {
     fn build(grid: &Grid, boundary: bool) -> Self {
         let dims = grid.dims();
         let (nx, ny, nz) = (dims.nx, dims.ny, dims.nz);
-        // Squared distances as exact integers; FAR_I = no obstacle on the lines seen so far.
-        let mut sq = vec![FAR_I; dims.len()];
+        // Squared distances as exact integers; FAR = no obstacle on the lines seen so far.
+        let mut sq = vec![FAR; dims.len()];
         // Pass 1 (x, contiguous rows): the occupancy is binary, so the 1D squared distance is
         // the square of the distance to the nearest obstacle in the row, found by two scans.
         let blocked = grid.blocked();
@@ -51,9 +54,9 @@ impl DistanceField {
                     last = Some(x);
                 }
                 let dl = match last {
-                    Some(l) => (x - l) as i64,
-                    None if boundary => (x + 1) as i64,
-                    None => FAR_I,
+                    Some(l) => (x - l) as i32,
+                    None if boundary => (x + 1) as i32,
+                    None => FAR,
                 };
                 out[x] = dl;
             }
@@ -63,30 +66,40 @@ impl DistanceField {
                     next = Some(x);
                 }
                 let dr = match next {
-                    Some(r) => (r - x) as i64,
-                    None if boundary => (nx - x) as i64,
-                    None => FAR_I,
+                    Some(r) => (r - x) as i32,
+                    None if boundary => (nx - x) as i32,
+                    None => FAR,
                 };
                 let d = out[x].min(dr);
-                out[x] = if d < FAR_I { d * d } else { FAR_I };
+                out[x] = if d < FAR { d * d } else { FAR };
             }
         }
-        // Passes 2 and 3 (y, then z): Felzenszwalb–Huttenlocher on gathered lines.
+        // Passes 2 and 3 (y, then z). Short axes (every grid of the paper) take whole slabs
+        // at once along contiguous x-rows; long ones Felzenszwalb–Huttenlocher per line.
         let mut scratch = Scratch::new(nx.max(ny).max(nz) + 2);
+        let mut rows = Vec::new();
         for z in 0..nz {
-            for x in 0..nx {
-                scratch.line(&mut sq, x + nx * ny * z, nx, ny, boundary);
+            if ny <= SHORT {
+                slab_pass(&mut sq, &mut rows, nx * ny * z, nx, ny, nx, boundary);
+            } else {
+                for x in 0..nx {
+                    scratch.line(&mut sq, x + nx * ny * z, nx, ny, boundary);
+                }
             }
         }
         for y in 0..ny {
-            for x in 0..nx {
-                scratch.line(&mut sq, x + nx * y, nx * ny, nz, boundary);
+            if nz <= SHORT {
+                slab_pass(&mut sq, &mut rows, nx * y, nx * ny, nz, nx, boundary);
+            } else {
+                for x in 0..nx {
+                    scratch.line(&mut sq, x + nx * y, nx * ny, nz, boundary);
+                }
             }
         }
         let dist = sq
             .into_iter()
             .map(|d| {
-                if d >= FAR_I {
+                if d >= FAR {
                     f32::INFINITY
                 } else {
                     (d as f32).sqrt()
@@ -123,6 +136,63 @@ impl DistanceField {
     }
 }
 
+/// "No obstacle on the lines seen so far" in the squared distances. Finite squared distances
+/// are at most 3·1024² (the largest grid), far below it, and `FAR + 64²` cannot overflow.
+const FAR: i32 = 1 << 28;
+
+/// Axes at most this long take [`slab_pass`].
+const SHORT: usize = 64;
+
+/// The 1D transform along an axis of `n` voxels for a whole slab at once: the slab's lines are
+/// the columns of `n` rows of `w` contiguous values (row `p` at `base + p * stride`), so every
+/// operation runs along a row and vectorises. Output row `q` is the exact
+/// `min_p f[p] + (q − p)²` (with `boundary`, also the virtual obstacles at `−1` and `n`),
+/// scanning `p` outward from `q` and stopping once `(q − p)²` reaches the largest value in the
+/// row so far: no farther candidate can lower any entry. `rows` is scratch.
+fn slab_pass(
+    sq: &mut [i32],
+    rows: &mut Vec<i32>,
+    base: usize,
+    stride: usize,
+    n: usize,
+    w: usize,
+    boundary: bool,
+) {
+    rows.clear();
+    for p in 0..n {
+        let o = base + p * stride;
+        rows.extend_from_slice(&sq[o..o + w]);
+    }
+    for q in 0..n {
+        let o = base + q * stride;
+        let out = &mut sq[o..o + w];
+        out.copy_from_slice(&rows[q * w..(q + 1) * w]);
+        if boundary {
+            let b = (q + 1).min(n - q) as i32;
+            for v in out.iter_mut() {
+                *v = (*v).min(b * b);
+            }
+        }
+        let mut top = out.iter().copied().max().unwrap_or(0);
+        let mut d = 1;
+        while d < n && ((d * d) as i32) < top {
+            let dd = (d * d) as i32;
+            if q >= d {
+                for (v, &f) in out.iter_mut().zip(&rows[(q - d) * w..(q - d + 1) * w]) {
+                    *v = (*v).min(f + dd);
+                }
+            }
+            if q + d < n {
+                for (v, &f) in out.iter_mut().zip(&rows[(q + d) * w..(q + d + 1) * w]) {
+                    *v = (*v).min(f + dd);
+                }
+            }
+            top = out.iter().copied().max().unwrap_or(0);
+            d += 1;
+        }
+    }
+}
+
 /// Buffers of the 1D transform, reused across lines.
 struct Scratch {
     /// Input samples `f[q]` (squared distances; `FAR_I` = none).
@@ -134,7 +204,7 @@ struct Scratch {
     gv: Vec<i64>,
 }
 
-/// Integer stand-in for "no obstacle on this line" in [`Scratch`].
+/// Integer stand-in for "no obstacle on this line" in [`Scratch`]'s 64-bit samples.
 const FAR_I: i64 = i64::MAX / 4;
 
 impl Scratch {
@@ -149,7 +219,7 @@ impl Scratch {
 
     /// Transforms one line of `n` samples `sq[start + k * stride]` in place. With `boundary`,
     /// two virtual obstacle samples (value 0) sit at positions `-1` and `n`.
-    fn line(&mut self, sq: &mut [i64], start: usize, stride: usize, n: usize, boundary: bool) {
+    fn line(&mut self, sq: &mut [i32], start: usize, stride: usize, n: usize, boundary: bool) {
         let off = usize::from(boundary);
         let m = n + 2 * off;
         if boundary {
@@ -159,15 +229,17 @@ impl Scratch {
         let mut any = boundary;
         for k in 0..n {
             let v = sq[start + k * stride];
-            any |= v < FAR_I;
-            self.f[k + off] = v;
+            any |= v < FAR;
+            self.f[k + off] = if v < FAR { i64::from(v) } else { FAR_I };
         }
         if !any {
             return; // nothing finite on this line: it stays FAR
         }
         self.envelope(m);
         for k in 0..n {
-            sq[start + k * stride] = self.d[k + off];
+            let d = self.d[k + off];
+            // Finite results are true squared distances, far below FAR.
+            sq[start + k * stride] = if d < FAR_I { d as i32 } else { FAR };
         }
     }
 
@@ -279,6 +351,57 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn slab_and_line_transforms_agree_on_long_and_short_axes() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        // Axes above SHORT take the per-line transform, the others the slab pass.
+        for dims in [
+            Dims::new(3, 70, 5),
+            Dims::new(4, 3, 67),
+            Dims::new(66, 2, 3),
+        ] {
+            let mut g = Grid::empty(dims);
+            for i in 0..dims.len() {
+                if rng.gen_bool(0.02) {
+                    g.set_blocked(dims.pos(i), true);
+                }
+            }
+            for boundary in [true, false] {
+                let df = DistanceField::build(&g, boundary);
+                for i in 0..dims.len() {
+                    let p = dims.pos(i);
+                    assert_eq!(
+                        df.get(p),
+                        brute(&g, p, boundary),
+                        "{dims:?} {p:?} {boundary}"
+                    );
+                }
+            }
+        }
+        // The two 1D transforms directly, on random columns with FAR entries.
+        let (n, w) = (23usize, 5usize);
+        for boundary in [true, false] {
+            let mut sq: Vec<i32> = (0..n * w)
+                .map(|_| {
+                    if rng.gen_bool(0.3) {
+                        FAR
+                    } else {
+                        rng.gen_range(0..50)
+                    }
+                })
+                .collect();
+            let mut by_line = sq.clone();
+            let mut scratch = Scratch::new(n + 2);
+            for x in 0..w {
+                scratch.line(&mut by_line, x, w, n, boundary);
+            }
+            slab_pass(&mut sq, &mut Vec::new(), 0, w, n, w, boundary);
+            let norm = |v: &[i32]| v.iter().map(|&d| d.min(FAR)).collect::<Vec<_>>();
+            assert_eq!(norm(&sq), norm(&by_line), "boundary {boundary}");
         }
     }
 
