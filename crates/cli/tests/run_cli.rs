@@ -243,27 +243,27 @@ fn messages_name_the_field_its_value_and_each_cause_once() {
     assert!(!stderr(&o).contains("Dims {"), "{}", stderr(&o));
 
     // A training mix: a density out of range, a family the generator refuses, a typo.
-    std::fs::write(
-        dir.join("mix.toml"),
-        "[env.train_mix]\ndensities = [0.12, 1.5]\n",
-    )
-    .unwrap();
-    let o = pglqmix(&["train", "--config", "mix.toml", "--quiet"], dir);
-    assert_error(&o, &["env.train_mix.densities", "1.5", "[0, 1)"]);
-    std::fs::write(
-        dir.join("urban.toml"),
-        "[env.train_mix]\nkinds = [\"urban\"]\ndensities = [0.95]\n",
-    )
-    .unwrap();
-    let o = pglqmix(&["train", "--config", "urban.toml", "--quiet"], dir);
-    assert_error(&o, &["env.train_mix", "urban", "0.95"]);
-    std::fs::write(
-        dir.join("kind.toml"),
-        "[env.train_mix]\nkinds = [\"forest\"]\n",
-    )
-    .unwrap();
-    let o = pglqmix(&["train", "--config", "kind.toml", "--quiet"], dir);
-    assert_error(&o, &["forest", "urban"]);
+    for (name, toml, needles) in [
+        (
+            "mix.toml",
+            "[env.train_mix]\ndensities = [0.12, 1.5]\n",
+            &["env.train_mix.densities", "1.5", "[0, 1)"][..],
+        ),
+        (
+            "urban.toml",
+            "[env.train_mix]\nkinds = [\"urban\"]\ndensities = [0.95]\n",
+            &["env.train_mix", "urban", "0.95"][..],
+        ),
+        (
+            "kind.toml",
+            "[env.train_mix]\nkinds = [\"forest\"]\n",
+            &["forest", "urban"][..],
+        ),
+    ] {
+        std::fs::write(dir.join(name), toml).unwrap();
+        let o = pglqmix(&["train", "--config", name, "--quiet"], dir);
+        assert_error(&o, needles);
+    }
 
     let o = pglqmix(&["train", "--config", "missing.toml", "--quiet"], dir);
     assert_error(&o, &["missing.toml"]);

@@ -340,16 +340,22 @@ mod tests {
                 ..MapConfig::default()
             };
             let g = generate_map(&cfg, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap();
-            for boundary in [true, false] {
-                let df = DistanceField::build(&g, boundary);
-                for i in 0..dims.len() {
-                    let p = dims.pos(i);
-                    assert_eq!(
-                        df.get(p),
-                        brute(&g, p, boundary),
-                        "{p:?} boundary={boundary}"
-                    );
-                }
+            assert_matches_brute(&g);
+        }
+    }
+
+    /// Both fields of `g` (with and without the boundary) equal [`brute`] at every voxel.
+    fn assert_matches_brute(g: &Grid) {
+        let dims = g.dims();
+        for boundary in [true, false] {
+            let df = DistanceField::build(g, boundary);
+            for i in 0..dims.len() {
+                let p = dims.pos(i);
+                assert_eq!(
+                    df.get(p),
+                    brute(g, p, boundary),
+                    "{dims:?} {p:?} {boundary}"
+                );
             }
         }
     }
@@ -370,17 +376,7 @@ mod tests {
                     g.set_blocked(dims.pos(i), true);
                 }
             }
-            for boundary in [true, false] {
-                let df = DistanceField::build(&g, boundary);
-                for i in 0..dims.len() {
-                    let p = dims.pos(i);
-                    assert_eq!(
-                        df.get(p),
-                        brute(&g, p, boundary),
-                        "{dims:?} {p:?} {boundary}"
-                    );
-                }
-            }
+            assert_matches_brute(&g);
         }
         // The two 1D transforms directly, on random columns with FAR entries.
         let (n, w) = (23usize, 5usize);
