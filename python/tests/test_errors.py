@@ -25,7 +25,7 @@ def test_constructor_arguments(make):
         make(n_uavs=0)
     with pytest.raises(ValueError, match=r"seed: -1 is not allowed; it must be >= 0"):
         make(seed=-1)
-    with pytest.raises(ValueError, match=r"config\.max_step: unknown field `max_step`, expected one of .*`max_steps`, .*`prior`, [^\n]*`train_pool_refresh_steps`$"):
+    with pytest.raises(ValueError, match=r"config\.max_step: unknown field `max_step`, expected one of .*`max_steps`, .*`prior`, [^\n]*`train_pool_refresh_steps`, `train_mix`$"):
         make(config={"max_step": 5})
     with pytest.raises(ValueError, match=r"config\.reward\.gamma: invalid type: string \"high\""):
         make(config={"reward": {"gamma": "high"}})
