@@ -54,6 +54,11 @@ enum Command {
 /// error, 130 a training run stopped by Ctrl-C or SIGTERM (`cmd::train::INTERRUPTED`).
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // A bad kernel setting fails here, before any work, rather than being ignored later.
+    if let Err(e) = pgl_nn::simd::check_env() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     match dispatch(cli.command) {
         Ok(code) => code,
         // The reader went away (`| head`): whatever was asked for is done, files included.

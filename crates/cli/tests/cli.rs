@@ -303,3 +303,36 @@ fn a_closed_stdout_is_not_a_panic() {
     }
     assert!(dir.join("s.json").exists() && dir.join("t.json").exists());
 }
+
+#[test]
+fn a_bad_kernel_level_fails_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    // (A level above the CPU's best is refused the same way; simd.rs tests that message, which
+    // depends on the CPU.)
+    for (value, needle) in [
+        (
+            "sse9",
+            "PGL_NN_SIMD = \"sse9\" is not a level; allowed here: auto,",
+        ),
+        ("avx-512", "PGL_NN_SIMD = \"avx-512\" is not a level"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_pglqmix"))
+            .args(["suite", "export", "--size", "12", "--count", "2"])
+            .args(["--out", "s.json"])
+            .current_dir(dir)
+            .env("PGL_NN_SIMD", value)
+            .output()
+            .unwrap();
+        assert_clean_error(&o, needle);
+        assert!(!dir.join("s.json").exists(), "{value}: wrote output");
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_pglqmix"))
+        .args(["suite", "export", "--size", "12", "--count", "2"])
+        .args(["--out", "s.json"])
+        .current_dir(dir)
+        .env("PGL_NN_SIMD", "scalar")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}

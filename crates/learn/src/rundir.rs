@@ -115,6 +115,11 @@ pub struct RunMeta {
     /// `rustc --version` of the build (absent in run directories from before this field).
     #[serde(default)]
     pub rustc: Option<String>,
+    /// The numeric kernels the run used, e.g. `simd avx512, gemm avx512` (`PGL_NN_SIMD`,
+    /// `PGL_NN_GEMM`; docs/perf/nn.md): the same seed gives the same numbers only on the same
+    /// kernels (absent in run directories from before this field).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernels: Option<String>,
 }
 
 impl RunMeta {
@@ -132,6 +137,7 @@ impl RunMeta {
                 .map(|d| d.as_secs())
                 .unwrap_or(0),
             rustc: option_env!("PGL_BUILD_RUSTC").map(str::to_string),
+            kernels: Some(pgl_nn::simd::kernels_in_use()),
         }
     }
 }

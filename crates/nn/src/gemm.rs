@@ -49,20 +49,13 @@ pub fn set_threads(n: usize) {
     THREADS_OVERRIDE.store(n, std::sync::atomic::Ordering::Relaxed);
 }
 
-/// True when the AVX-512 kernel is used (x86-64 with AVX-512F, unless `PGL_NN_GEMM=matrixmultiply`).
+/// True when the AVX-512 kernel is used: the element-wise level is AVX-512
+/// ([`crate::simd::simd`], capped by `PGL_NN_SIMD`), unless `PGL_NN_GEMM=matrixmultiply`.
 pub fn uses_avx512() -> bool {
     static A: OnceLock<bool> = OnceLock::new();
     *A.get_or_init(|| {
         let forced_off = std::env::var("PGL_NN_GEMM").is_ok_and(|v| v == "matrixmultiply");
-        #[cfg(target_arch = "x86_64")]
-        {
-            !forced_off && is_x86_feature_detected!("avx512f")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = forced_off;
-            false
-        }
+        !forced_off && crate::simd::simd() == crate::simd::Simd::Avx512
     })
 }
 
@@ -175,11 +168,11 @@ fn narrow_atb(
         acc.clear();
         acc.resize(m * n, 0.0);
         #[cfg(target_arch = "x86_64")]
-        if crate::kernels::has_avx512() {
-            // SAFETY: AVX-512F detected at run time; the body is safe Rust.
-            unsafe { narrow_atb_avx512(m, k, n, a, b, &mut acc) };
-        } else {
-            narrow_atb_body(m, k, n, a, b, &mut acc);
+        match crate::simd::simd() {
+            // SAFETY: the feature was detected at run time; the body is safe Rust.
+            crate::simd::Simd::Avx512 => unsafe { narrow_atb_avx512(m, k, n, a, b, &mut acc) },
+            crate::simd::Simd::Avx2 => unsafe { narrow_atb_avx2(m, k, n, a, b, &mut acc) },
+            crate::simd::Simd::Scalar => narrow_atb_body(m, k, n, a, b, &mut acc),
         }
         #[cfg(not(target_arch = "x86_64"))]
         narrow_atb_body(m, k, n, a, b, &mut acc);
@@ -197,6 +190,13 @@ fn narrow_atb(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn narrow_atb_avx512(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], acc: &mut [f32]) {
+    narrow_atb_body(m, k, n, a, b, acc)
+}
+
+/// [`narrow_atb_body`] compiled with AVX2 enabled (no FMA contraction: the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn narrow_atb_avx2(m: usize, k: usize, n: usize, a: &[f32], b: &[f32], acc: &mut [f32]) {
     narrow_atb_body(m, k, n, a, b, acc)
 }
 

@@ -15,8 +15,8 @@
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_len, NnError, Result};
+use crate::gates::{gru_pointwise, gru_pointwise_backward};
 use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
-use crate::kernels::{sigmoid_approx, tanh_approx};
 use crate::lstm::{accumulate_cell_grads, apply_row_mask, grow, with_step_packs};
 use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
@@ -364,110 +364,5 @@ impl Gru {
             },
         );
         Ok(())
-    }
-}
-
-/// Pointwise GRU step over `B` rows: `gates [B, 3H]` holds input projections and is overwritten
-/// with activated r, z, n; `hproj [B, 3H]` holds recurrent projections; writes `h [B, H]`.
-fn gru_pointwise(hs: usize, gates: &mut [f32], hproj: &[f32], h_prev: &[f32], h: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::kernels::has_avx512() && hs.is_multiple_of(16) {
-        // SAFETY: AVX-512F is available (checked at run time).
-        unsafe { gru_pointwise_avx512(hs, gates, hproj, h_prev, h) };
-        return;
-    }
-    for (((g, hp), hprev), hout) in gates
-        .chunks_exact_mut(3 * hs)
-        .zip(hproj.chunks_exact(3 * hs))
-        .zip(h_prev.chunks_exact(hs))
-        .zip(h.chunks_exact_mut(hs))
-    {
-        for j in 0..hs {
-            let r = sigmoid_approx(g[j] + hp[j]);
-            let z = sigmoid_approx(g[hs + j] + hp[hs + j]);
-            let nv = tanh_approx(g[2 * hs + j] + r * hp[2 * hs + j]);
-            g[j] = r;
-            g[hs + j] = z;
-            g[2 * hs + j] = nv;
-            hout[j] = (1.0 - z) * nv + z * hprev[j];
-        }
-    }
-}
-
-/// [`gru_pointwise`] 16 lanes at a time (same operations in the same order).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[allow(unsafe_op_in_unsafe_fn)]
-unsafe fn gru_pointwise_avx512(
-    hs: usize,
-    gates: &mut [f32],
-    hproj: &[f32],
-    h_prev: &[f32],
-    h: &mut [f32],
-) {
-    use crate::kernels::avx512::{sigmoid, tanh};
-    use std::arch::x86_64::*;
-    let rows = h.len() / hs;
-    assert!(gates.len() >= rows * 3 * hs && hproj.len() >= rows * 3 * hs);
-    assert!(h_prev.len() >= rows * hs);
-    let one = _mm512_set1_ps(1.0);
-    for b in 0..rows {
-        let g = gates.as_mut_ptr().add(b * 3 * hs);
-        let hp = hproj.as_ptr().add(b * 3 * hs);
-        let (hprev, ho) = (h_prev.as_ptr().add(b * hs), h.as_mut_ptr().add(b * hs));
-        for j in (0..hs).step_by(16) {
-            let ld = |p: *const f32| _mm512_loadu_ps(p);
-            let r = sigmoid(_mm512_add_ps(ld(g.add(j)), ld(hp.add(j))));
-            let z = sigmoid(_mm512_add_ps(ld(g.add(hs + j)), ld(hp.add(hs + j))));
-            let nv = tanh(_mm512_add_ps(
-                ld(g.add(2 * hs + j)),
-                _mm512_mul_ps(r, ld(hp.add(2 * hs + j))),
-            ));
-            _mm512_storeu_ps(g.add(j), r);
-            _mm512_storeu_ps(g.add(hs + j), z);
-            _mm512_storeu_ps(g.add(2 * hs + j), nv);
-            let out = _mm512_add_ps(
-                _mm512_mul_ps(_mm512_sub_ps(one, z), nv),
-                _mm512_mul_ps(z, ld(hprev.add(j))),
-            );
-            _mm512_storeu_ps(ho.add(j), out);
-        }
-    }
-}
-
-/// Backward of the pointwise GRU step. `dh_next` holds the gradient arriving into h_t from step
-/// t+1 and is replaced by the direct part of dL/dh_{t-1} (z ⊙ dh); writes the input and recurrent
-/// pre-activation gradients.
-#[allow(clippy::too_many_arguments)]
-fn gru_pointwise_backward(
-    hs: usize,
-    gates: &[f32],
-    hproj: &[f32],
-    h_prev: &[f32],
-    dh_out: &[f32],
-    dh_next: &mut [f32],
-    dxg: &mut [f32],
-    dhg: &mut [f32],
-) {
-    for b in 0..dh_out.len() / hs {
-        let g = &gates[b * 3 * hs..(b + 1) * 3 * hs];
-        let hp = &hproj[b * 3 * hs..(b + 1) * 3 * hs];
-        let dx = &mut dxg[b * 3 * hs..(b + 1) * 3 * hs];
-        let dhh = &mut dhg[b * 3 * hs..(b + 1) * 3 * hs];
-        for j in 0..hs {
-            let k = b * hs + j;
-            let (r, z, nv) = (g[j], g[hs + j], g[2 * hs + j]);
-            let d = dh_out[k] + dh_next[k];
-            let dn = d * (1.0 - z) * (1.0 - nv * nv);
-            let dz = d * (h_prev[k] - nv) * z * (1.0 - z);
-            let dr = dn * hp[2 * hs + j] * r * (1.0 - r);
-            dx[j] = dr;
-            dx[hs + j] = dz;
-            dx[2 * hs + j] = dn;
-            dhh[j] = dr;
-            dhh[hs + j] = dz;
-            dhh[2 * hs + j] = dn * r;
-            dh_next[k] = d * z;
-        }
     }
 }

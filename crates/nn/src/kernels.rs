@@ -1,13 +1,17 @@
 //! Elementwise math of the hot path: `exp`, `sigmoid` and `tanh` over slices, the functions
 //! behind the LSTM/GRU gates and the softplus mixer weights. Scalar `expf`/`tanhf` were a
 //! quarter to a third of the time of the Rust frameworks we measured (issue 5), so these are
-//! branch-free polynomial approximations, with explicit 16-wide AVX-512 versions picked at run
-//! time (`is_x86_feature_detected!`, cached) and the scalar code as the portable fallback.
+//! branch-free polynomial approximations, with 16-wide AVX-512 and 8-wide AVX2 versions picked at
+//! run time ([`crate::simd`]) and the scalar code as the portable fallback.
 //!
 //! Accuracy: `exp` has a relative error below 2e-7 on [-87, 88] (Cephes-style range reduction
 //! x = n·ln2 + r and a degree-6 polynomial on |r| ≤ ln2/2); `sigmoid` and `tanh` built on it have
-//! absolute errors below 3e-7. Both dispatch paths evaluate the same operations in the same order,
+//! absolute errors below 3e-7. Every dispatch path evaluates the same operations in the same order,
 //! so results are identical whichever is taken (FMA contraction is not applied implicitly).
+
+use crate::simd::{simd, Simd};
+#[cfg(target_arch = "x86_64")]
+use crate::simd::{F32x16, F32x8, Lanes};
 
 /// exp(x) for one value, branch-free (clamped to the finite f32 range).
 #[inline(always)]
@@ -58,144 +62,91 @@ pub fn softplus(x: f32) -> f32 {
     x.max(0.0) + (-x.abs()).exp().ln_1p()
 }
 
-macro_rules! dispatch_slice_fn {
-    ($(#[$doc:meta])* $name:ident, $scalar:ident, $wide:ident) => {
-        $(#[$doc])*
-        pub fn $name(xs: &mut [f32]) {
-            #[cfg(target_arch = "x86_64")]
-            if has_avx512() {
-                // SAFETY: AVX-512F is available (checked at run time).
-                unsafe { avx512::map_inplace(xs, avx512::$wide, $scalar) };
-                return;
+/// An element-wise function in its scalar and its vector form (the same operations).
+pub(crate) trait Elementwise {
+    fn scalar(x: f32) -> f32;
+    /// # Safety
+    /// As [`crate::simd::exp`].
+    #[cfg(target_arch = "x86_64")]
+    unsafe fn wide<V: Lanes>(v: V) -> V;
+}
+
+macro_rules! elementwise {
+    ($t:ident, $scalar:ident, $wide:ident) => {
+        pub(crate) struct $t;
+        impl Elementwise for $t {
+            #[inline(always)]
+            fn scalar(x: f32) -> f32 {
+                $scalar(x)
             }
-            for x in xs.iter_mut() {
-                *x = $scalar(*x);
+            #[cfg(target_arch = "x86_64")]
+            #[inline(always)]
+            unsafe fn wide<V: Lanes>(v: V) -> V {
+                // SAFETY: the caller's contract (the feature of `V` is enabled).
+                unsafe { crate::simd::$wide(v) }
             }
         }
     };
 }
+elementwise!(Exp, exp_approx, exp);
+elementwise!(Sigmoid, sigmoid_approx, sigmoid);
+elementwise!(Tanh, tanh_approx, tanh);
 
-dispatch_slice_fn!(
-    /// In place: `x ← e^x` for every element.
-    exp_inplace,
-    exp_approx,
-    exp
-);
-dispatch_slice_fn!(
-    /// In place: `x ← σ(x)` for every element.
-    sigmoid_inplace,
-    sigmoid_approx,
-    sigmoid
-);
-dispatch_slice_fn!(
-    /// In place: `x ← tanh(x)` for every element.
-    tanh_inplace,
-    tanh_approx,
-    tanh
-);
-
-/// True when the AVX-512F versions of the kernels run (checked once, then cached).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub(crate) fn has_avx512() -> bool {
-    use std::sync::atomic::{AtomicU8, Ordering};
-    // 0 = unknown, 1 = no, 2 = yes.
-    static STATE: AtomicU8 = AtomicU8::new(0);
-    match STATE.load(Ordering::Relaxed) {
-        1 => false,
-        2 => true,
-        _ => {
-            let yes = is_x86_feature_detected!("avx512f");
-            STATE.store(if yes { 2 } else { 1 }, Ordering::Relaxed);
-            yes
-        }
+/// `x ← F(x)` over a slice on the given level (full vectors, then the scalar tail).
+pub(crate) fn map_at<F: Elementwise>(level: Simd, xs: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    match level {
+        // SAFETY: `level` is at most the CPU's (`simd()` / `Simd::available()`).
+        Simd::Avx512 => return unsafe { map_avx512::<F>(xs) },
+        Simd::Avx2 => return unsafe { map_avx2::<F>(xs) },
+        Simd::Scalar => {}
+    }
+    let _ = level;
+    for x in xs.iter_mut() {
+        *x = F::scalar(*x);
     }
 }
 
-/// 16-wide AVX-512 versions of the scalar functions above, with the same operations in the same
-/// order (no FMA contraction), so both paths give bit-identical results. The compiler did not
-/// vectorise the scalar loops (measured: the LSTM gate kernel ran scalar and took 45% of an
-/// update), hence explicit intrinsics.
 #[cfg(target_arch = "x86_64")]
-#[allow(unsafe_op_in_unsafe_fn)]
-pub(crate) mod avx512 {
-    use std::arch::x86_64::*;
-
-    /// e^x, lane-wise; see [`super::exp_approx`].
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    pub unsafe fn exp(x: __m512) -> __m512 {
-        let s = _mm512_set1_ps;
-        let x = _mm512_min_ps(_mm512_max_ps(x, s(-87.0)), s(88.0));
-        let magic = s(12_582_912.0);
-        let t = _mm512_add_ps(_mm512_mul_ps(x, s(std::f32::consts::LOG2_E)), magic);
-        let n = _mm512_sub_ps(t, magic);
-        let r = _mm512_sub_ps(
-            _mm512_sub_ps(x, _mm512_mul_ps(n, s(0.693_359_4))),
-            _mm512_mul_ps(n, s(-2.121_944_4e-4)),
-        );
-        let mut p = s(1.987_569_1e-4);
-        for c in [
-            1.398_199_9e-3,
-            8.333_452e-3,
-            4.166_579_6e-2,
-            1.666_666_5e-1,
-            0.5,
-        ] {
-            p = _mm512_add_ps(_mm512_mul_ps(p, r), s(c));
-        }
-        let er = _mm512_add_ps(
-            _mm512_add_ps(_mm512_mul_ps(_mm512_mul_ps(p, r), r), r),
-            s(1.0),
-        );
-        let n_int = _mm512_sub_epi32(
-            _mm512_castps_si512(t),
-            _mm512_set1_epi32(12_582_912.0f32.to_bits() as i32),
-        );
-        let scale = _mm512_castsi512_ps(_mm512_slli_epi32::<23>(_mm512_add_epi32(
-            n_int,
-            _mm512_set1_epi32(127),
-        )));
-        _mm512_mul_ps(er, scale)
+#[inline(always)]
+unsafe fn map_lanes<V: Lanes, F: Elementwise>(xs: &mut [f32]) {
+    let mut chunks = xs.chunks_exact_mut(V::N);
+    for c in &mut chunks {
+        // SAFETY: `c` holds exactly V::N floats; the feature is enabled by the caller.
+        unsafe { F::wide(V::load(c.as_ptr())).store(c.as_mut_ptr()) };
     }
-
-    /// σ(x), lane-wise.
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    pub unsafe fn sigmoid(x: __m512) -> __m512 {
-        let one = _mm512_set1_ps(1.0);
-        let e = exp(_mm512_sub_ps(_mm512_setzero_ps(), x));
-        _mm512_div_ps(one, _mm512_add_ps(one, e))
+    for x in chunks.into_remainder() {
+        *x = F::scalar(*x);
     }
+}
 
-    /// tanh(x) = 2σ(2x) − 1, lane-wise.
-    #[target_feature(enable = "avx512f")]
-    #[inline]
-    pub unsafe fn tanh(x: __m512) -> __m512 {
-        let one = _mm512_set1_ps(1.0);
-        let e = exp(_mm512_mul_ps(_mm512_set1_ps(-2.0), x));
-        _mm512_sub_ps(
-            _mm512_div_ps(_mm512_set1_ps(2.0), _mm512_add_ps(one, e)),
-            one,
-        )
-    }
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn map_avx512<F: Elementwise>(xs: &mut [f32]) {
+    // SAFETY: AVX-512F is enabled here.
+    unsafe { map_lanes::<F32x16, F>(xs) }
+}
 
-    /// Applies `wide` to full 16-lane chunks and `scalar` to the tail.
-    #[target_feature(enable = "avx512f")]
-    pub unsafe fn map_inplace(
-        xs: &mut [f32],
-        wide: unsafe fn(__m512) -> __m512,
-        scalar: fn(f32) -> f32,
-    ) {
-        let mut chunks = xs.chunks_exact_mut(16);
-        for c in &mut chunks {
-            let v = _mm512_loadu_ps(c.as_ptr());
-            _mm512_storeu_ps(c.as_mut_ptr(), wide(v));
-        }
-        for x in chunks.into_remainder() {
-            *x = scalar(*x);
-        }
-    }
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn map_avx2<F: Elementwise>(xs: &mut [f32]) {
+    // SAFETY: AVX2 is enabled here.
+    unsafe { map_lanes::<F32x8, F>(xs) }
+}
+
+/// In place: `x ← e^x` for every element.
+pub fn exp_inplace(xs: &mut [f32]) {
+    map_at::<Exp>(simd(), xs)
+}
+
+/// In place: `x ← σ(x)` for every element.
+pub fn sigmoid_inplace(xs: &mut [f32]) {
+    map_at::<Sigmoid>(simd(), xs)
+}
+
+/// In place: `x ← tanh(x)` for every element.
+pub fn tanh_inplace(xs: &mut [f32]) {
+    map_at::<Tanh>(simd(), xs)
 }
 
 /// `out[i] = tanh(x[i])` (not in place), for the cell-state nonlinearity.
@@ -244,13 +195,22 @@ mod tests {
         assert!(exp_approx(f32::NEG_INFINITY) >= 0.0);
     }
 
-    #[test]
-    fn slice_path_equals_scalar_path() {
-        let xs: Vec<f32> = (0..1037).map(|i| (i as f32 * 0.731).sin() * 20.0).collect();
-        let mut v = xs.clone();
-        sigmoid_inplace(&mut v);
+    fn check_level<F: Elementwise>(level: Simd, xs: &[f32]) {
+        let mut v = xs.to_vec();
+        map_at::<F>(level, &mut v);
         for (x, v) in xs.iter().zip(&v) {
-            assert_eq!(*v, sigmoid_approx(*x));
+            assert_eq!(v.to_bits(), F::scalar(*x).to_bits(), "{level:?} at {x}");
+        }
+    }
+
+    #[test]
+    fn every_level_equals_the_scalar_path_bit_for_bit() {
+        // 1037 = 64·16 + 13: full vectors of both widths and a scalar tail.
+        let xs: Vec<f32> = (0..1037).map(|i| (i as f32 * 0.731).sin() * 90.0).collect();
+        for level in Simd::available() {
+            check_level::<Exp>(level, &xs);
+            check_level::<Sigmoid>(level, &xs);
+            check_level::<Tanh>(level, &xs);
         }
     }
 

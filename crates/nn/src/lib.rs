@@ -15,6 +15,7 @@
 
 pub mod activation;
 pub mod error;
+mod gates;
 pub mod gemm;
 #[cfg(target_arch = "x86_64")]
 mod gemm_avx512;
@@ -32,6 +33,7 @@ mod par;
 pub mod params;
 pub mod policy;
 pub mod reference;
+pub mod simd;
 
 pub use activation::Activation;
 pub use error::{NnError, Result};
