@@ -327,6 +327,7 @@ impl BatchCore {
             ("clearance", l.clearance),
             ("others", l.others),
             ("others_slots", l.others_slots),
+            ("other_entry", l.other_entry),
             ("agent_id", l.agent_id),
             ("agent_id_len", l.agent_id_len),
             ("last_action", l.last_action),

@@ -46,6 +46,12 @@ pub struct EnvConfig {
     /// lower index), zeros beyond, 5·K floats for any N. With `agent_id = false` as well, one
     /// policy then runs on suites with another number of UAVs (docs/ENV.md, "Traffic").
     pub neighbours: Option<usize>,
+    /// Each other-UAV slot also says what that UAV is doing (ours; default false = the paper's
+    /// 5-float slot): 4 more floats, its arrival flag (a UAV parked on its target stays there)
+    /// and its intended move, the unit step towards the first node ahead on its current
+    /// reference path (zeros once arrived), as broadcast by a neighbour within r_o. Needs the
+    /// prior (the reference paths). docs/ENV.md, "Observation".
+    pub neighbour_intent: bool,
     /// Write the one-hot of the UAV's own index (default true: N floats, the paper's QMIX
     /// agent input). False leaves it out (0 floats), for an observation that does not depend
     /// on N.
@@ -78,6 +84,7 @@ impl Default for EnvConfig {
             mask_blocked_moves: true,
             target_offset: true,
             neighbours: None,
+            neighbour_intent: false,
             agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
@@ -158,6 +165,12 @@ impl EnvConfig {
             return Err(EnvError::config(
                 "neighbours",
                 "must be >= 1 (leave it out for one slot per other UAV, the paper's layout)",
+            ));
+        }
+        if self.neighbour_intent && !self.prior.enabled {
+            return Err(EnvError::config(
+                "neighbour_intent",
+                "needs prior.enabled = true: the intended moves come from the reference paths",
             ));
         }
         self.reward.validate()?;

@@ -11,7 +11,7 @@
 //! | `arrived` | 1 | own UAV at its target | 0/1 |
 //! | `obstacle_dist` | 1 | distance field at own voxel | `min(d, r_o) / r_o` |
 //! | `clearance` | 6 | free voxels along +x,−x,+y,−y,+z,−z before an obstacle or the boundary | `min(c, ⌊r_o⌋) / ⌊r_o⌋` |
-//! | `others` | 5(N−1) or 5K | per other UAV (index order, self skipped), or with `neighbours = K` the K nearest visible UAVs (nearest first, ties by index): visible, dx, dy, dz, dist | flag; `/ r_o`; zeros when not visible (dist > r_o) or for empty slots |
+//! | `others` | 5(N−1) or 5K (9 per slot with `neighbour_intent`) | per other UAV (index order, self skipped), or with `neighbours = K` the K nearest visible UAVs (nearest first, ties by index): visible, dx, dy, dz, dist; with `neighbour_intent` also arrived, and the intended move (dx, dy, dz of the unit step towards the first node ahead on its reference path; zeros once arrived) | flag; `/ r_o`; 0/1; −1/0/1; zeros when not visible (dist > r_o) or for empty slots |
 //! | `agent_id` | N or 0 | one-hot of own index (absent with `agent_id = false`) | 0/1 |
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
 //! | `prior_move` | 6 | the move towards the first prior node (one-hot over +x,−x,+y,−y,+z,−z; only with `prior.move_hint`) | 0/1 |
@@ -26,12 +26,14 @@
 use crate::config::EnvConfig;
 use crate::env::{Env, NO_ACTION};
 use crate::grid::{Action, Dims};
-use crate::prior::{write_prior, PriorInput, PRIOR_ENTRY};
+use crate::prior::{first_ahead, write_prior, PriorInput, PRIOR_ENTRY};
 
 /// Number of floats of the per-UAV part of the state.
 pub const STATE_PER_UAV: usize = 13;
-/// Floats per other UAV in the observation.
+/// Floats per other UAV in the observation (the paper's slot).
 pub const OTHER_ENTRY: usize = 5;
+/// Floats per other UAV with `neighbour_intent`: the slot, arrived, intended move (3).
+pub const OTHER_ENTRY_INTENT: usize = OTHER_ENTRY + 4;
 
 /// Offsets of every observation field (see the module table).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -54,8 +56,11 @@ pub struct ObsLayout {
     pub obstacle_dist: usize,
     /// Clearance along the six moves (6).
     pub clearance: usize,
-    /// Other UAVs, [`OTHER_ENTRY`] floats each (`others_slots` of them).
+    /// Other UAVs, `other_entry` floats each (`others_slots` of them).
     pub others: usize,
+    /// Floats per other-UAV slot: [`OTHER_ENTRY`], or [`OTHER_ENTRY_INTENT`] with
+    /// `neighbour_intent`.
+    pub other_entry: usize,
     /// Number of other-UAV slots: N − 1 in index order, or K nearest with `neighbours = K`.
     pub others_slots: usize,
     /// Whether the slots hold the nearest visible UAVs (`neighbours = K`) rather than every
@@ -90,7 +95,7 @@ impl ObsLayout {
     /// The layout for `n_agents` UAVs, `prior_k` prior entries (0 = no prior) and, when
     /// `move_hint` and `prior_k > 0`, the six-float prior move before the prior entries.
     pub fn with_move_hint(n_agents: usize, prior_k: usize, move_hint: bool) -> Self {
-        Self::build(n_agents, prior_k, move_hint, None, true)
+        Self::build(n_agents, prior_k, move_hint, None, true, false)
     }
 
     /// The layout an environment with `cfg` has on instances of `n_agents` UAVs.
@@ -102,17 +107,25 @@ impl ObsLayout {
             cfg.prior.move_hint,
             cfg.neighbours,
             cfg.agent_id,
+            cfg.neighbour_intent,
         )
     }
 
-    /// Every option: `neighbours` K-nearest slots (None: one per other UAV) and the agent id.
+    /// Every option: `neighbours` K-nearest slots (None: one per other UAV), the agent id and
+    /// the neighbours' intent in each slot.
     pub fn build(
         n_agents: usize,
         prior_k: usize,
         move_hint: bool,
         neighbours: Option<usize>,
         agent_id: bool,
+        neighbour_intent: bool,
     ) -> Self {
+        let other_entry = if neighbour_intent {
+            OTHER_ENTRY_INTENT
+        } else {
+            OTHER_ENTRY
+        };
         let others_slots = neighbours.unwrap_or(n_agents.saturating_sub(1));
         let agent_id_len = if agent_id { n_agents } else { 0 };
         let pos = 0;
@@ -123,7 +136,7 @@ impl ObsLayout {
         let obstacle_dist = arrived + 1;
         let clearance = obstacle_dist + 1;
         let others = clearance + 6;
-        let agent_id = others + OTHER_ENTRY * others_slots;
+        let agent_id = others + other_entry * others_slots;
         let last_action = agent_id + agent_id_len;
         let prior_move = last_action + Action::COUNT;
         let prior_move_len = if move_hint && prior_k > 0 { 6 } else { 0 };
@@ -140,6 +153,7 @@ impl ObsLayout {
             obstacle_dist,
             clearance,
             others,
+            other_entry,
             others_slots,
             nearest: neighbours.is_some(),
             agent_id,
@@ -255,7 +269,7 @@ impl Env {
                     let q = self.pos[j];
                     let d2 = p.dist2(q) as f32;
                     if d2 <= r2 {
-                        write_other(&mut o[l.others + slot * OTHER_ENTRY..], p, q, r);
+                        self.write_other(&mut o[l.others + slot * l.other_entry..], p, j, r);
                     }
                     slot += 1;
                 }
@@ -305,12 +319,7 @@ impl Env {
                 }
             }
             let Some(key) = best else { break };
-            write_other(
-                &mut o[l.others + slot * OTHER_ENTRY..],
-                p,
-                self.pos[key.1],
-                r,
-            );
+            self.write_other(&mut o[l.others + slot * l.other_entry..], p, key.1, r);
             last = Some(key);
         }
     }
@@ -363,13 +372,33 @@ impl Env {
     }
 }
 
-/// One other-UAV entry: visible flag, offset and distance in units of r_o.
-fn write_other(e: &mut [f32], p: crate::grid::Pos, q: crate::grid::Pos, r: f32) {
-    e[0] = 1.0;
-    e[1] = (q.x - p.x) as f32 / r;
-    e[2] = (q.y - p.y) as f32 / r;
-    e[3] = (q.z - p.z) as f32 / r;
-    e[4] = (p.dist2(q) as f32).sqrt() / r;
+impl Env {
+    /// One other-UAV entry, seen from `p`, for UAV `j`: visible flag, offset and distance in
+    /// units of r_o; with `neighbour_intent` then its arrival flag and intended move.
+    fn write_other(&self, e: &mut [f32], p: crate::grid::Pos, j: usize, r: f32) {
+        let q = self.pos[j];
+        e[0] = 1.0;
+        e[1] = (q.x - p.x) as f32 / r;
+        e[2] = (q.y - p.y) as f32 / r;
+        e[3] = (q.z - p.z) as f32 / r;
+        e[4] = (p.dist2(q) as f32).sqrt() / r;
+        if self.layout.other_entry == OTHER_ENTRY_INTENT {
+            e[5] = f32::from(u8::from(self.arrived[j]));
+            let path = &self.paths[j];
+            if !self.arrived[j] && !path.is_empty() {
+                let next = path[first_ahead(path, q)];
+                let off = [
+                    (next.x - q.x) as f32,
+                    (next.y - q.y) as f32,
+                    (next.z - q.z) as f32,
+                ];
+                if off != [0.0; 3] {
+                    let m = move_towards(&off);
+                    e[6 + m / 2] = if m.is_multiple_of(2) { 1.0 } else { -1.0 };
+                }
+            }
+        }
+    }
 }
 
 /// The move (index 0..6: +x, −x, +y, −y, +z, −z) along the axis of the largest component of
@@ -510,6 +539,75 @@ mod tests {
         assert_eq!(slot(1), vec![1.0, 0.0, 1.0 / 3.0, 0.0, 1.0 / 3.0]);
         assert_eq!(slot(3), vec![0.0; 5]);
         assert_eq!(&o[l.agent_id..l.agent_id + 5], &[1.0, 0.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn neighbour_intent_adds_arrival_and_the_intended_move() {
+        let cfg = EnvConfig {
+            neighbours: Some(3),
+            agent_id: false,
+            neighbour_intent: true,
+            ..EnvConfig::default()
+        };
+        let e = crowd(&cfg);
+        let l = *e.layout();
+        assert_eq!(l.other_entry, OTHER_ENTRY_INTENT);
+        assert_eq!(l.agent_id, l.others + 9 * 3);
+        let o = obs_of(&e);
+        let slot = |k: usize| o[l.others + 9 * k..l.others + 9 * (k + 1)].to_vec();
+        // The first five floats are the plain slot (same order as without the option).
+        let plain = obs_of(&crowd(&EnvConfig {
+            neighbour_intent: false,
+            ..cfg.clone()
+        }));
+        let lp = ObsLayout::of(
+            &EnvConfig {
+                neighbour_intent: false,
+                ..cfg.clone()
+            },
+            5,
+        );
+        for k in 0..3 {
+            assert_eq!(
+                slot(k)[..5],
+                plain[lp.others + 5 * k..lp.others + 5 * (k + 1)]
+            );
+        }
+        // Nearest is UAV 2 at (3,4,3), flying to (0,7,0); UAV 1 at (5,3,3) to (7,0,0); UAV 3 at
+        // (3,3,1) to (0,0,7). Each intends a unit step on one axis towards its target, none has
+        // arrived.
+        for (k, j) in [(0, 2usize), (1, 1), (2, 3)] {
+            let s = slot(k);
+            assert_eq!(s[5], 0.0, "slot {k}");
+            let step = &s[6..9];
+            assert_eq!(
+                step.iter().map(|v| v.abs()).sum::<f32>(),
+                1.0,
+                "slot {k}: {step:?}"
+            );
+            let path = e.reference_path(j);
+            let want = path[first_ahead(path, e.positions()[j])];
+            let q = e.positions()[j];
+            let got = (
+                q.x + step[0] as i32,
+                q.y + step[1] as i32,
+                q.z + step[2] as i32,
+            );
+            assert_eq!(got, (want.x, want.y, want.z), "slot {k}");
+        }
+        // The option needs the prior.
+        let bad = EnvConfig {
+            prior: crate::config::PriorConfig {
+                enabled: false,
+                ..Default::default()
+            },
+            ..cfg
+        };
+        let err = bad.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("neighbour_intent") && err.contains("prior.enabled"),
+            "{err}"
+        );
     }
 
     #[test]
