@@ -52,6 +52,14 @@ pub struct EnvConfig {
     /// reference path (zeros once arrived), as broadcast by a neighbour within r_o. Needs the
     /// prior (the reference paths). docs/ENV.md, "Observation".
     pub neighbour_intent: bool,
+    /// A UAV parked on its target counts as an obstacle for the others (ours; default false =
+    /// the paper's rules, where it is a UAV to collide with like any other). With
+    /// `mask_blocked_moves` the moves into its voxel are masked; with the prior, a reference
+    /// path that crosses its voxel ahead of its UAV is re-planned around it by A* when it
+    /// parks, and so is every later re-plan while it stays (where no path avoids the parked
+    /// UAVs, the re-plan of [`PriorConfig::replan_by`]). It stays a collision to fly into it.
+    /// docs/ENV.md, "Parked UAVs".
+    pub parked_as_obstacles: bool,
     /// Write the one-hot of the UAV's own index (default true: N floats, the paper's QMIX
     /// agent input). False leaves it out (0 floats), for an observation that does not depend
     /// on N.
@@ -85,6 +93,7 @@ impl Default for EnvConfig {
             target_offset: true,
             neighbours: None,
             neighbour_intent: false,
+            parked_as_obstacles: false,
             agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,

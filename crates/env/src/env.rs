@@ -21,8 +21,9 @@ use crate::astar::AstarSearcher;
 use crate::config::{EnvConfig, ReplanBy, ShapingDistance};
 use crate::descent::descend;
 use crate::error::EnvError;
-use crate::grid::{Action, Pos};
+use crate::grid::{Action, Grid, Pos};
 use crate::obs::ObsLayout;
+use crate::parked::{block_new_arrivals, blocked_ahead};
 use crate::prior::{any_visible, on_path};
 use crate::reward::{reward_terms, RewardTerms, StepMeasures};
 use crate::rules::{check_transition, Collision};
@@ -97,6 +98,11 @@ pub struct Env {
     replans: usize,
     /// A* buffers for re-planning (`None` unless re-planning is on).
     searcher: Option<AstarSearcher>,
+    /// The instance's grid with every parked UAV's voxel blocked
+    /// ([`EnvConfig::parked_as_obstacles`]; `None` when it is off).
+    pub(crate) parked: Option<Grid>,
+    /// UAVs parked in the current episode.
+    n_parked: usize,
 }
 
 impl Env {
@@ -113,6 +119,7 @@ impl Env {
         }
         let layout = ObsLayout::of(cfg, n);
         let inst_dims = inst.dims();
+        let parked = cfg.parked_as_obstacles.then(|| inst.grid.clone());
         let mut env = Self {
             cfg: cfg.clone(),
             layout,
@@ -137,8 +144,12 @@ impl Env {
             paths: vec![Vec::new(); n],
             replans: 0,
             searcher: (cfg.prior.enabled
-                && (cfg.prior.replan_when_lost || cfg.prior.replan_off_path))
+                && (cfg.prior.replan_when_lost
+                    || cfg.prior.replan_off_path
+                    || cfg.parked_as_obstacles))
                 .then(|| AstarSearcher::new(inst_dims)),
+            parked,
+            n_parked: 0,
         };
         env.reset(None)?;
         Ok(env)
@@ -184,6 +195,18 @@ impl Env {
             path.extend_from_slice(reference);
         }
         self.replans = 0;
+        self.n_parked = 0;
+        if let Some(parked) = self.parked.as_mut() {
+            parked.clone_from(&self.inst.grid);
+            self.was_arrived.fill(false);
+            // UAVs that start on their targets are parked from the start.
+            if block_new_arrivals(parked, &self.pos, &self.arrived, &self.was_arrived) {
+                self.n_parked = self.arrived.iter().filter(|&&a| a).count();
+            }
+        }
+        if self.n_parked > 0 {
+            self.replan_paths(true);
+        }
         self.track_safety();
         Ok(())
     }
@@ -231,39 +254,60 @@ impl Env {
 
     /// Re-plans the reference path of every flying UAV that is off it
     /// ([`crate::PriorConfig::replan_off_path`]) or sees none of it within r_o
-    /// ([`crate::PriorConfig::replan_when_lost`]); positions must be free voxels.
-    fn replan_paths(&mut self) {
+    /// ([`crate::PriorConfig::replan_when_lost`]); positions must be free voxels. With
+    /// `parked_changed` (a UAV has just parked, [`EnvConfig::parked_as_obstacles`]) also every
+    /// path that crosses a parked UAV ahead of its own; while any UAV is parked, re-plans
+    /// search around them first (`parked.rs`).
+    fn replan_paths(&mut self, parked_changed: bool) {
         let Some(searcher) = self.searcher.as_mut() else {
             return;
         };
         let inst = &self.inst;
-        let off_path = self.cfg.prior.replan_off_path;
+        let prior = &self.cfg.prior;
+        let off_path = prior.replan_off_path;
+        let replans_stray = prior.replan_when_lost || off_path;
+        let parked = self.parked.as_ref().filter(|_| self.n_parked > 0);
         for i in 0..self.pos.len() {
             let p = self.pos[i];
             if self.arrived[i] || !inst.grid.is_free(p) {
                 continue;
             }
-            let keep = if off_path {
-                on_path(&self.paths[i], p)
-            } else {
-                any_visible(&self.paths[i], p, self.cfg.perception_radius)
-            };
+            let crosses_parked =
+                parked_changed && parked.is_some_and(|g| blocked_ahead(g, &self.paths[i], p));
+            let keep = !crosses_parked
+                && (!replans_stray
+                    || if off_path {
+                        on_path(&self.paths[i], p)
+                    } else {
+                        any_visible(&self.paths[i], p, self.cfg.perception_radius)
+                    });
             if keep {
                 continue;
             }
             let target = inst.scenario.targets[i];
             let mut path = std::mem::take(&mut self.paths[i]);
-            let found = match self.cfg.prior.replan_by {
-                ReplanBy::Field => descend(&inst.target_fields[i], inst.dims(), p, &mut path),
-                ReplanBy::Astar => searcher.search(
-                    &inst.grid,
+            let around_parked = parked.is_some_and(|g| {
+                searcher.search(
+                    g,
                     Some(&inst.distance),
                     p,
                     target,
                     self.cfg.world.astar,
                     &mut path,
-                ),
-            };
+                )
+            });
+            let found = around_parked
+                || match prior.replan_by {
+                    ReplanBy::Field => descend(&inst.target_fields[i], inst.dims(), p, &mut path),
+                    ReplanBy::Astar => searcher.search(
+                        &inst.grid,
+                        Some(&inst.distance),
+                        p,
+                        target,
+                        self.cfg.world.astar,
+                        &mut path,
+                    ),
+                };
             if found {
                 self.replans += 1;
             } else {
@@ -438,7 +482,16 @@ impl Env {
             .d_lmax
             .is_some_and(|l| self.flight.iter().any(|&f| f > l));
         self.truncated = !self.terminated && (self.t >= self.cfg.max_steps || over_distance);
-        self.replan_paths();
+        let newly_parked = match self.parked.as_mut() {
+            Some(parked) if arrivals > 0 => {
+                block_new_arrivals(parked, &self.pos, &self.arrived, &self.was_arrived)
+            }
+            _ => false,
+        };
+        if newly_parked {
+            self.n_parked += arrivals;
+        }
+        self.replan_paths(newly_parked);
         if self.record {
             for (tr, &p) in self.traj.iter_mut().zip(&self.pos) {
                 tr.push(p);

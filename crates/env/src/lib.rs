@@ -23,6 +23,7 @@ pub mod format;
 pub mod gen;
 pub mod grid;
 pub mod obs;
+mod parked;
 pub mod prior;
 pub mod reward;
 pub mod rules;

@@ -350,9 +350,11 @@ impl Env {
     }
 
     /// Writes the available actions `[N, 7]` (1.0 / 0.0) into `out`: a finished UAV can only
-    /// stay; with `mask_blocked_moves`, moves into obstacles or off the grid are masked.
+    /// stay; with `mask_blocked_moves`, moves into obstacles or off the grid are masked, and
+    /// with `parked_as_obstacles` also moves into a UAV parked on its target.
     pub fn write_avail(&self, out: &mut [f32]) {
         let na = Action::COUNT;
+        let grid = self.parked.as_ref().unwrap_or(&self.inst.grid);
         for (i, &p) in self.pos.iter().enumerate() {
             let a = &mut out[i * na..(i + 1) * na];
             if self.arrived[i] {
@@ -363,7 +365,7 @@ impl Env {
             a.fill(1.0);
             if self.cfg.mask_blocked_moves {
                 for m in Action::MOVES {
-                    if !self.inst.grid.is_free(p.step(m)) {
+                    if !grid.is_free(p.step(m)) {
                         a[m.index()] = 0.0;
                     }
                 }
