@@ -3,9 +3,8 @@
 # (results/traffic-N/weights/sS, trained with N UAVs) flown greedily on every traffic suite of
 # 20³ (results/traffic-M/suite.json, M = 4, 8, 16), validated by our rules. Writes
 # transfer.csv (one row per policy and suite). Then the same with UAVs parked on their targets
-# as obstacles for the others (env.parked_as_obstacles = true written into a copy of each
-# policy's config.toml; docs/ENV.md, "Parked UAVs"), whatever the policy was trained with:
-# transfer-parked.csv. The trajectories and validations go to cells/ (not committed; re-made
+# as obstacles for the others (`eval --env "parked_as_obstacles = true"`; docs/ENV.md, "Parked
+# UAVs"), whatever the policy was trained with: transfer-parked.csv. The trajectories and validations go to cells/ (not committed; re-made
 # in a few minutes).
 #   results/traffic-transfer/run.sh            # BIN=path/to/pglqmix to use another binary
 set -euo pipefail
@@ -22,27 +21,12 @@ for mode in plain parked; do
     [ -d "$w" ] || continue
     trained=$(basename "$(dirname "$(dirname "$w")")")
     seed=$(basename "$w")
-    policy=$w
-    if [ "$mode" = parked ]; then
-      policy="$D/cells/weights-$trained-$seed-parked"
-      rm -rf "$policy"
-      cp -r "$w" "$policy"
-      python3 - "$policy/config.toml" <<'PY'
-import sys
-p = sys.argv[1]
-s = open(p).read()
-if "parked_as_obstacles" not in s:
-    assert "\n[env]\n" in s, f"{p}: no [env] table"
-    s = s.replace("\n[env]\n", "\n[env]\nparked_as_obstacles = true\n", 1)
-else:
-    s = s.replace("parked_as_obstacles = false", "parked_as_obstacles = true")
-open(p, "w").write(s)
-PY
-    fi
     for suite in results/traffic-4 results/traffic-8 results/traffic-16; do
       m=$(basename "$suite")
       t="$D/cells/$trained-$seed-on-$m-$mode.json"
-      "$B" eval --checkpoint "$policy" --suite "$suite/suite.json" --out "$t" > /dev/null 2>&1
+      env=()
+      [ "$mode" = parked ] && env=(--env "parked_as_obstacles = true")
+      "$B" eval --checkpoint "$w" --suite "$suite/suite.json" "${env[@]}" --out "$t" > /dev/null 2>&1
       # validate exits non-zero when an episode fails; the JSON holds the verdict either way.
       "$B" validate --suite "$suite/suite.json" --trajectories "$t" --json > "${t%.json}.validate.json" || true
       python3 - "$trained" "$seed" "$m" "${t%.json}.validate.json" >> "$out" <<'PY'

@@ -136,6 +136,57 @@ fn weights_only_checkpoint_scores_like_the_full_one_and_transfers_to_other_n() {
             dir,
         ));
     }
+
+    // Flown under changed environment settings (--env): UAVs parked on their targets become
+    // obstacles for the others. An unknown field, or a field that changes the observation the
+    // network reads, is one error line, and nothing is written.
+    let out = assert_ok(&pglqmix(
+        &[
+            "eval",
+            "--checkpoint",
+            "w",
+            "--suite",
+            "s3.json",
+            "--env",
+            "parked_as_obstacles = true",
+            "--out",
+            "tp.json",
+        ],
+        dir,
+    ));
+    assert!(out.contains("4 episodes"), "{out}");
+    let v = trajectories(&dir.join("tp.json"));
+    assert_eq!(v["episodes"][0]["paths"].as_array().map(Vec::len), Some(3));
+    for (fragment, needles) in [
+        (
+            "parked_as_obstacle = true",
+            &["--env", "unknown field", "parked_as_obstacle"][..],
+        ),
+        (
+            "[prior]\nk = 3",
+            &["--env", "observations of", "network takes"][..],
+        ),
+    ] {
+        let o = pglqmix(
+            &[
+                "eval",
+                "--checkpoint",
+                "w",
+                "--env",
+                fragment,
+                "--out",
+                "bad.json",
+            ],
+            dir,
+        );
+        let err = harness::stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        let last = err.lines().last().unwrap_or_default();
+        assert!(last.starts_with("error: "), "{err}");
+        assert_needles(last, needles);
+        assert!(!dir.join("bad.json").exists());
+    }
 }
 
 #[test]

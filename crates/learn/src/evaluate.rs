@@ -210,11 +210,13 @@ pub fn checkpoint_suite(dir: &Path) -> Result<Suite, LearnError> {
 }
 
 /// Greedy evaluation of a checkpoint (or run directory) on a suite: the file `suite` when given
-/// (the documented suite JSON), otherwise the run's own evaluation suite. Returns the metrics and
-/// the trajectories in the format the planners and the validator share.
+/// (the documented suite JSON), otherwise the run's own evaluation suite; with `env_override`
+/// (a TOML fragment, [`crate::env_override`]) under those environment fields changed. Returns
+/// the metrics and the trajectories in the format the planners and the validator share.
 pub fn evaluate_checkpoint(
     dir: &Path,
     suite: Option<&Path>,
+    env_override: Option<&str>,
 ) -> Result<(EvalResult, TrajectoryFile), LearnError> {
     let env_err = |e: pgl_env::EnvError| LearnError::Env(e.to_string());
     let (instances, suite_ref) = match suite {
@@ -230,7 +232,7 @@ pub fn evaluate_checkpoint(
             (inst, r)
         }
     };
-    evaluate_checkpoint_on(dir, instances, suite_ref)
+    evaluate_checkpoint_on(dir, instances, suite_ref, env_override)
 }
 
 /// Greedy evaluation of a checkpoint (or run directory, or weights-only checkpoint) on
@@ -242,18 +244,24 @@ pub fn evaluate_checkpoint_on(
     dir: &Path,
     instances: Vec<Instance>,
     suite_ref: SuiteRef,
+    env_override: Option<&str>,
 ) -> Result<(EvalResult, TrajectoryFile), LearnError> {
     let ck = resolve_checkpoint(dir)?;
     let cfg = checkpoint::load_config(&ck)?;
     let trained = cfg.env_config();
     let n_trained = trained.world.scenario.n_uavs;
     let n_suite = instances.first().map_or(n_trained, |i| i.n_uavs());
-    let env_cfg = config_for_suite(&trained, n_suite)?;
+    let flown = match env_override {
+        Some(fragment) => crate::env_override::override_env(&trained, fragment)?,
+        None => trained.clone(),
+    };
+    let env_cfg = config_for_suite(&flown, n_suite)?;
     let mut ev = Evaluator::new(&env_cfg, instances)?;
     let layout = ObsLayout::of(&trained, n_trained);
     if ev.dims().1 != layout.obs_dim {
+        let with = env_override.map_or(String::new(), |f| format!(" with --env {f:?}"));
         return Err(LearnError::Shape(format!(
-            "the suite gives observations of {} floats, the checkpoint's network takes {}",
+            "the suite{with} gives observations of {} floats, the checkpoint's network takes {}",
             ev.dims().1,
             layout.obs_dim
         )));

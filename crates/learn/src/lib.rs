@@ -24,6 +24,7 @@ pub mod agent;
 pub mod algo;
 pub mod checkpoint;
 pub mod config;
+pub mod env_override;
 pub mod error;
 pub mod evaluate;
 pub mod ff;

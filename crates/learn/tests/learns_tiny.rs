@@ -66,7 +66,7 @@ fn pgl_qmix_learns_a_tiny_world() {
         last.eval_success_rate
     );
     // The best checkpoint re-evaluates to the success rate recorded for it.
-    let (r, file) = evaluate_checkpoint(&root, None).unwrap();
+    let (r, file) = evaluate_checkpoint(&root, None, None).unwrap();
     assert_eq!(file.episodes.len(), cfg.eval_count);
     // (metrics.csv keeps 5 decimals, so compare to that precision.)
     assert!(
@@ -114,7 +114,7 @@ fn pgl_qmix_learns_two_uavs() {
     // The best checkpoint re-evaluates to its recorded success (two UAVs: batched evaluation
     // with episodes ending at different steps).
     let best = summary.best_eval.clone().unwrap();
-    let (r, file) = evaluate_checkpoint(&root, None).unwrap();
+    let (r, file) = evaluate_checkpoint(&root, None, None).unwrap();
     assert_eq!(file.episodes.len(), cfg.eval_count);
     assert!((r.success_rate - best.eval_success_rate).abs() < 1e-4);
 }

@@ -49,7 +49,7 @@ fn mappo_learns_two_uavs() {
         last.eval_success_rate
     );
     let best = summary.best_eval.clone().unwrap();
-    let (r, file) = evaluate_checkpoint(&root, None).unwrap();
+    let (r, file) = evaluate_checkpoint(&root, None, None).unwrap();
     assert_eq!(file.episodes.len(), cfg.eval_count);
     assert_eq!(file.algo, "mappo");
     assert!((r.success_rate - best.eval_success_rate).abs() < 1e-4);

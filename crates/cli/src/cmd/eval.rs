@@ -41,6 +41,12 @@ pub struct EvalArgs {
     /// Where to write the trajectory JSON.
     #[arg(long)]
     pub out: PathBuf,
+    /// Fly the policy under changed environment settings: a TOML fragment of env fields
+    /// replacing the checkpoint's, e.g. --env 'parked_as_obstacles = true' or
+    /// --env 'max_steps = 400'. Unknown fields are errors; the observation must keep the
+    /// layout the network was trained on.
+    #[arg(long, value_name = "TOML")]
+    pub env: Option<String>,
 }
 
 /// The checkpoint directory to evaluate and a note saying which one it is (also used by
@@ -82,9 +88,13 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     // Before the evaluation, which can take minutes.
     pgl_env::format::check_writable(&args.out)?;
     let (ck, note) = pick(&args.checkpoint, args.which)?;
-    eprintln!("evaluating {note}");
-    let (r, file) = pgl_learn::evaluate::evaluate_checkpoint(&ck, args.suite.as_deref())
-        .with_context(|| format!("evaluating {}", ck.display()))?;
+    match &args.env {
+        Some(f) => eprintln!("evaluating {note} with env fields {f:?}"),
+        None => eprintln!("evaluating {note}"),
+    }
+    let (r, file) =
+        pgl_learn::evaluate::evaluate_checkpoint(&ck, args.suite.as_deref(), args.env.as_deref())
+            .with_context(|| format!("evaluating {}", ck.display()))?;
     file.write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     outln!(

@@ -133,8 +133,9 @@ fn run_page(
         .collect::<Result<Vec<_>, _>>()?;
     eprintln!("evaluating {note}");
     let suite_ref: SuiteRef = suite_file.suite_ref();
-    let (r, file) = pgl_learn::evaluate::evaluate_checkpoint_on(&ck, instances.clone(), suite_ref)
-        .with_context(|| format!("evaluating {}", ck.display()))?;
+    let (r, file) =
+        pgl_learn::evaluate::evaluate_checkpoint_on(&ck, instances.clone(), suite_ref, None)
+            .with_context(|| format!("evaluating {}", ck.display()))?;
     eprintln!(
         "{} episodes: success {:.1}%, collision {:.1}%, timeout {:.1}%",
         r.episodes,
