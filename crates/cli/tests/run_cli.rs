@@ -259,6 +259,22 @@ fn messages_name_the_field_its_value_and_each_cause_once() {
             "[env.train_mix]\nkinds = [\"forest\"]\n",
             &["forest", "urban"][..],
         ),
+        // World fields are named by their full TOML path, with the value.
+        (
+            "uavs.toml",
+            "[env.world.scenario]\nn_uavs = 0\n",
+            &["`env.world.scenario.n_uavs`", "got 0"][..],
+        ),
+        (
+            "density.toml",
+            "[env.world.map]\ndensity = 1.5\n",
+            &["`env.world.map.density`", "1.5", "< 1"][..],
+        ),
+        (
+            "footprint.toml",
+            "[env.world.map]\nfootprint_min = 9\n",
+            &["`env.world.map.footprint_min`", "9..=5"][..],
+        ),
     ] {
         std::fs::write(dir.join(name), toml).unwrap();
         let o = pglqmix(&["train", "--config", name, "--quiet"], dir);

@@ -118,7 +118,7 @@ impl BatchEnv {
     pub fn new_train(cfg: &EnvConfig, n_envs: usize, seed: u64) -> Result<Self, EnvError> {
         cfg.validate()?;
         if n_envs == 0 {
-            return Err(EnvError::config("n_envs", "must be >= 1"));
+            return Err(EnvError::config("n_envs", "must be >= 1, got 0"));
         }
         let mut pool = TrainPool::new(cfg, seed)?;
         let envs = (0..n_envs)

@@ -122,7 +122,7 @@ impl EnvConfig {
         self.world.map.validate()?;
         self.world.scenario.validate()?;
         if self.max_steps == 0 {
-            return Err(EnvError::config("max_steps", "must be >= 1"));
+            return Err(EnvError::config("max_steps", "must be >= 1, got 0"));
         }
         if !(self.perception_radius >= 1.0 && self.perception_radius.is_finite()) {
             return Err(EnvError::config(
@@ -184,10 +184,13 @@ impl EnvConfig {
         }
         self.reward.validate()?;
         if self.train_pool_size == 0 {
-            return Err(EnvError::config("train_pool_size", "must be >= 1"));
+            return Err(EnvError::config("train_pool_size", "must be >= 1, got 0"));
         }
         if self.train_pool_refresh_steps == 0 {
-            return Err(EnvError::config("train_pool_refresh_steps", "must be >= 1"));
+            return Err(EnvError::config(
+                "train_pool_refresh_steps",
+                "must be >= 1, got 0",
+            ));
         }
         self.train_mix.validate(&self.world)?;
         Ok(())

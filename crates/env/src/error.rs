@@ -11,7 +11,7 @@ pub enum EnvError {
     #[error("invalid grid dimensions {nx}x{ny}x{nz}: every side must be in 1..=1024", nx = .0.nx, ny = .0.ny, nz = .0.nz)]
     InvalidDims(Dims),
     /// Obstacle density outside `[0, 1)`.
-    #[error("obstacle density {0} is invalid: it must satisfy 0 <= density < 1")]
+    #[error("invalid configuration `world.map.density`: {0} must satisfy 0 <= density < 1")]
     InvalidDensity(f64),
     /// A configuration field with an invalid value; `field` is its TOML path.
     #[error("invalid configuration `{field}`: {reason}")]
@@ -32,7 +32,7 @@ pub enum EnvError {
         available: usize,
     },
     /// A minimum start–target distance that no pair of voxels in the grid can satisfy.
-    #[error("minimum start-target distance {requested} is impossible: the largest distance in the placement regions is {max:.2}")]
+    #[error("invalid configuration `world.scenario.min_start_target_dist`: a minimum start-target distance of {requested} is impossible, the largest distance in the placement regions is {max:.2}")]
     ImpossibleDistance {
         /// The requested minimum distance (voxels).
         requested: f32,

@@ -44,7 +44,7 @@ impl std::str::FromStr for ObstacleKind {
             "clutter" => Ok(Self::Clutter),
             "mixed" => Ok(Self::Mixed),
             _ => Err(EnvError::config(
-                "map.kind",
+                "world.map.kind",
                 format!("unknown obstacle kind `{s}` (urban, boxes, clutter, mixed)"),
             )),
         }
@@ -102,7 +102,7 @@ impl MapConfig {
         }
         if self.footprint_min == 0 || self.footprint_min > self.footprint_max {
             return Err(EnvError::config(
-                "map.footprint_min",
+                "world.map.footprint_min",
                 format!(
                     "need 1 <= footprint_min <= footprint_max, got {}..={}",
                     self.footprint_min, self.footprint_max
@@ -111,18 +111,21 @@ impl MapConfig {
         }
         if !(self.max_height_frac > 0.0 && self.max_height_frac <= 1.0) {
             return Err(EnvError::config(
-                "map.max_height_frac",
+                "world.map.max_height_frac",
                 format!("must be in (0, 1], got {}", self.max_height_frac),
             ));
         }
         if self.box_height_max == 0 {
-            return Err(EnvError::config("map.box_height_max", "must be >= 1"));
+            return Err(EnvError::config(
+                "world.map.box_height_max",
+                "must be >= 1, got 0",
+            ));
         }
         // Buildings never rise above the height cap, so pure urban maps cannot be denser.
         let cap = self.max_height() as f64 / self.dims.nz as f64;
         if self.kind == ObstacleKind::Urban && self.density > cap {
             return Err(EnvError::config(
-                "map.density",
+                "world.map.density",
                 format!(
                     "urban maps hold at most {cap:.3} obstacles (buildings up to {} of {} layers), got {}",
                     self.max_height(),
@@ -164,7 +167,7 @@ pub fn generate_map(cfg: &MapConfig, rng: &mut ChaCha8Rng) -> Result<Grid, EnvEr
     if b.count < budget {
         // Only reachable near a kind's capacity, where random shapes rarely add new voxels.
         return Err(EnvError::config(
-            "map.density",
+            "world.map.density",
             format!(
                 "{} map reached only {} of {budget} obstacle voxels within the attempt bound",
                 format!("{:?}", cfg.kind).to_lowercase(),

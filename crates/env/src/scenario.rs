@@ -51,7 +51,7 @@ impl std::str::FromStr for Placement {
             "uniform" => Ok(Self::Uniform),
             "cross" => Ok(Self::Cross),
             _ => Err(EnvError::config(
-                "scenario.placement",
+                "world.scenario.placement",
                 format!("unknown placement `{s}` (uniform, cross)"),
             )),
         }
@@ -91,17 +91,20 @@ impl ScenarioConfig {
     /// Checks every field; [`place_scenario`] calls it first.
     pub fn validate(&self) -> Result<(), EnvError> {
         if self.n_uavs == 0 {
-            return Err(EnvError::config("scenario.n_uavs", "must be >= 1"));
+            return Err(EnvError::config(
+                "world.scenario.n_uavs",
+                "must be >= 1, got 0",
+            ));
         }
         if !(self.d_min > 0.0 && self.d_min.is_finite()) {
             return Err(EnvError::config(
-                "scenario.d_min",
+                "world.scenario.d_min",
                 format!("must be a positive number, got {}", self.d_min),
             ));
         }
         if !(self.min_start_target_dist >= 0.0 && self.min_start_target_dist.is_finite()) {
             return Err(EnvError::config(
-                "scenario.min_start_target_dist",
+                "world.scenario.min_start_target_dist",
                 format!(
                     "must be a non-negative number, got {}",
                     self.min_start_target_dist
@@ -109,7 +112,10 @@ impl ScenarioConfig {
             ));
         }
         if self.max_attempts == 0 {
-            return Err(EnvError::config("scenario.max_attempts", "must be >= 1"));
+            return Err(EnvError::config(
+                "world.scenario.max_attempts",
+                "must be >= 1, got 0",
+            ));
         }
         Ok(())
     }

@@ -518,6 +518,10 @@ impl TrainConfig {
                 field: format!("env.{field}"),
                 reason,
             },
+            pgl_env::EnvError::InvalidDensity(d) => ConfigError::InvalidEnv {
+                field: "env.world.map.density".into(),
+                reason: format!("{d} must satisfy 0 <= density < 1"),
+            },
             e => ConfigError::Invalid {
                 field: "env",
                 reason: e.to_string(),

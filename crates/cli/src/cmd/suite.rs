@@ -122,7 +122,15 @@ fn export(a: ExportArgs) -> anyhow::Result<()> {
     }
     let suite = Suite::with_world(size, seed, count, world);
     let start = std::time::Instant::now();
-    let file = SuiteFile::generate(&suite)?;
+    let file = SuiteFile::generate(&suite).with_context(|| {
+        format!(
+            "cannot generate the suite ({size}³, seed {seed}, {count} maps, {} obstacles at density {}, {} UAVs, {} placement)",
+            format!("{:?}", suite.world.map.kind).to_lowercase(),
+            suite.world.map.density,
+            suite.world.scenario.n_uavs,
+            format!("{:?}", suite.world.scenario.placement).to_lowercase(),
+        )
+    })?;
     file.write(&a.out)?;
     outln!(
         "wrote {} ({}³, seed {}, fingerprint {}) in {:.2} s: {}",
