@@ -1,5 +1,5 @@
 //! Observation and global-state layouts: how one UAV's view o_i(t) and the centralised state
-//! S_t are laid out as flat `f32` vectors. The environment (`env.rs`) writes them straight into
+//! S_t are laid out as flat `f32` vectors. The environment (`env/`) writes them straight into
 //! the batch buffers; docs/ENV.md documents every field. All features are O(1):
 //!
 //! | offset | len | feature | normalisation |
