@@ -75,12 +75,22 @@ fn thousands(n: u64) -> String {
     out
 }
 
+/// A loss for the log: `-` when no update has produced one (`no_update`), else its value, so a
+/// NaN shown is always a loss that an update really computed.
+fn loss_text(loss: f32, no_update: bool) -> String {
+    if no_update && loss.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{loss:.4}")
+    }
+}
+
 /// The status message: ε, loss and the latest success rate.
 fn status(p: &Progress) -> String {
     format!(
-        "ε {:.3} loss {:.4} success {}",
+        "ε {:.3} loss {} success {}",
         p.epsilon,
-        p.loss,
+        loss_text(p.loss, p.updates == 0),
         p.last_success
             .map_or("-".to_string(), |s| format!("{:.1}%", 100.0 * s))
     )
@@ -227,6 +237,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     let mut last_status: Option<Instant> = None;
     let mut last_line = Instant::now();
     let mut first_step: Option<u64> = None;
+    let mut last_row_updates: Option<u64> = None;
     let summary = trainer.run(&stop, &mut |ev| match ev {
         Event::Step(p) => {
             bar.set_position(p.env_steps);
@@ -242,16 +253,18 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
             }
         }
         Event::Eval(row) => {
+            let prev_updates = last_row_updates.replace(row.updates);
             // Log lines are best effort: a closed stdout must not stop a run whose results are
             // its run directory.
             if quiet {
                 outln!(
-                    "step {} episodes {} updates {} ε {:.3} loss {:.4} | eval return {:.2} success {:.1}% collision {:.1}% timeout {:.1}% ({:.2}s)",
+                    "step {} episodes {} updates {} ε {:.3} loss {} | eval return {:.2} success {:.1}% collision {:.1}% timeout {:.1}% ({:.2}s)",
                     row.env_steps,
                     row.episodes,
                     row.updates,
                     row.epsilon,
-                    row.loss,
+                    // The row's loss is the mean since the previous row: none without an update.
+                    loss_text(row.loss, row.updates == 0 || prev_updates == Some(row.updates)),
                     row.eval_return_mean,
                     100.0 * row.eval_success_rate,
                     100.0 * row.eval_collision_rate,
@@ -301,4 +314,17 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(INTERRUPTED));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loss_text;
+
+    #[test]
+    fn a_missing_loss_is_a_dash_and_a_computed_nan_stays_visible() {
+        assert_eq!(loss_text(f32::NAN, true), "-");
+        assert_eq!(loss_text(f32::NAN, false), "NaN");
+        assert_eq!(loss_text(2.5, true), "2.5000");
+        assert_eq!(loss_text(2.5, false), "2.5000");
+    }
 }
