@@ -4,22 +4,27 @@
 # 20³ (results/traffic-M/suite.json, M = 4, 8, 16), validated by our rules. Writes
 # transfer.csv (one row per policy and suite). Then the same with UAVs parked on their targets
 # as obstacles for the others (`eval --env "parked_as_obstacles = true"`; docs/ENV.md, "Parked
-# UAVs"), whatever the policy was trained with: transfer-parked.csv. The trajectories and validations go to cells/ (not committed; re-made
-# in a few minutes).
+# UAVs"), whatever the policy was trained with: transfer-parked.csv. Last the policies trained
+# with that option (results/traffic-N/parked/weights/sS, experiments/traffic-N-parked.toml),
+# which fly with it as trained: transfer-trained-parked.csv. The trajectories and validations
+# go to cells/ (not committed; re-made in a few minutes).
 #   results/traffic-transfer/run.sh            # BIN=path/to/pglqmix to use another binary
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 B=${BIN:-target/release/pglqmix}
 D=results/traffic-transfer
 mkdir -p "$D/cells"
-for mode in plain parked; do
+for mode in plain parked trained-parked; do
   csv=$D/transfer.csv
+  weights=(results/traffic-*/weights/s*)
   [ "$mode" = parked ] && csv=$D/transfer-parked.csv
+  [ "$mode" = trained-parked ] && csv=$D/transfer-trained-parked.csv && weights=(results/traffic-*/parked/weights/s*)
   out="$csv.tmp"
   echo "trained_on,seed,evaluated_on,episodes,successes,collisions,timeouts,success_rate,mean_soc" > "$out"
-  for w in results/traffic-*/weights/s*; do
+  for w in "${weights[@]}"; do
     [ -d "$w" ] || continue
     trained=$(basename "$(dirname "$(dirname "$w")")")
+    [ "$mode" = trained-parked ] && trained=$(basename "$(dirname "$(dirname "$(dirname "$w")")")")-parked
     seed=$(basename "$w")
     for suite in results/traffic-4 results/traffic-8 results/traffic-16; do
       m=$(basename "$suite")
