@@ -60,6 +60,14 @@ pub struct EnvConfig {
     /// UAVs, the re-plan of [`PriorConfig::replan_by`]). It stays a collision to fly into it.
     /// docs/ENV.md, "Parked UAVs".
     pub parked_as_obstacles: bool,
+    /// Right of way between UAVs (ours; default false = the paper's free choice of moves): a
+    /// flying UAV's move is masked when another UAV occupies the voxel it leads to, or when a
+    /// flying UAV of lower index is next to that voxel (and so could enter it in the same
+    /// step). The rule is local: it reads only the UAVs within two voxels. With `d_min <= 1`
+    /// and `mask_blocked_moves` no two UAVs can then meet in a voxel or swap, so episodes end
+    /// in success or timeout; the collision rules themselves do not change. docs/ENV.md,
+    /// "Right of way".
+    pub right_of_way: bool,
     /// Write the one-hot of the UAV's own index (default true: N floats, the paper's QMIX
     /// agent input). False leaves it out (0 floats), for an observation that does not depend
     /// on N.
@@ -94,6 +102,7 @@ impl Default for EnvConfig {
             neighbours: None,
             neighbour_intent: false,
             parked_as_obstacles: false,
+            right_of_way: false,
             agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,
@@ -180,6 +189,15 @@ impl EnvConfig {
             return Err(EnvError::config(
                 "neighbour_intent",
                 "needs prior.enabled = true: the intended moves come from the reference paths",
+            ));
+        }
+        if self.right_of_way && self.d_min > 1.0 {
+            return Err(EnvError::config(
+                "right_of_way",
+                format!(
+                    "keeps UAVs out of each other's voxels, which is the collision rule only for d_min <= 1; got d_min {}",
+                    self.d_min
+                ),
             ));
         }
         self.reward.validate()?;
@@ -452,5 +470,17 @@ mod tests {
             ..EnvConfig::default()
         };
         assert!(c.validate().is_err());
+        // Right of way keeps UAVs out of each other's voxels: the collision rule only for
+        // d_min <= 1 (placement spaced for d_min 1.5, so that only this check fails).
+        let mut c = EnvConfig {
+            d_min: 1.5,
+            right_of_way: true,
+            ..EnvConfig::default()
+        };
+        c.world.scenario.d_min = 2.0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("right_of_way") && e.contains("1.5"), "{e}");
+        c.right_of_way = false;
+        c.validate().unwrap();
     }
 }

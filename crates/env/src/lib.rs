@@ -26,6 +26,7 @@ pub mod obs;
 mod parked;
 pub mod prior;
 pub mod reward;
+mod right_of_way;
 pub mod rules;
 pub mod scenario;
 mod suite_check;

@@ -351,7 +351,8 @@ impl Env {
 
     /// Writes the available actions `[N, 7]` (1.0 / 0.0) into `out`: a finished UAV can only
     /// stay; with `mask_blocked_moves`, moves into obstacles or off the grid are masked, and
-    /// with `parked_as_obstacles` also moves into a UAV parked on its target.
+    /// with `parked_as_obstacles` also moves into a UAV parked on its target; with
+    /// `right_of_way` moves into another UAV's voxel or next to a flying UAV of lower index.
     pub fn write_avail(&self, out: &mut [f32]) {
         let na = Action::COUNT;
         let grid = self.parked.as_ref().unwrap_or(&self.inst.grid);
@@ -366,6 +367,13 @@ impl Env {
             if self.cfg.mask_blocked_moves {
                 for m in Action::MOVES {
                     if !grid.is_free(p.step(m)) {
+                        a[m.index()] = 0.0;
+                    }
+                }
+            }
+            if self.cfg.right_of_way {
+                for m in Action::MOVES {
+                    if crate::right_of_way::gives_way(&self.pos, &self.arrived, i, p.step(m)) {
                         a[m.index()] = 0.0;
                     }
                 }

@@ -32,6 +32,7 @@ pub mod launch;
 pub mod mappo;
 pub mod memory;
 pub mod mixers;
+pub mod prior_policy;
 pub mod q_learner;
 pub mod replay;
 pub mod rollout;

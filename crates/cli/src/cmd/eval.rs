@@ -30,8 +30,14 @@ impl Which {
 pub struct EvalArgs {
     /// Checkpoint directory, or a run directory (its checkpoints/best, else checkpoints/last;
     /// see --which).
-    #[arg(long)]
-    pub checkpoint: PathBuf,
+    #[arg(long, required_unless_present = "prior")]
+    pub checkpoint: Option<PathBuf>,
+    /// Fly the A* prior instead of a learned policy: each UAV takes its reference path's next
+    /// move when that move is available, else stays (the baseline of a mask such as
+    /// --env 'right_of_way = true'). Needs --suite; the environment is the default one, with
+    /// --env applied.
+    #[arg(long, conflicts_with_all = ["checkpoint", "which"], requires = "suite")]
+    pub prior: bool,
     /// With a run directory: evaluate its `best` or its `last` checkpoint.
     #[arg(long, value_enum)]
     pub which: Option<Which>,
@@ -84,17 +90,48 @@ pub(crate) fn pick(dir: &Path, which: Option<Which>) -> anyhow::Result<(PathBuf,
     ))
 }
 
+/// Flies the prior on the suite file `suite` under the default environment with `env` applied.
+fn fly_prior(
+    suite: &Path,
+    env: Option<&str>,
+) -> anyhow::Result<(pgl_learn::evaluate::EvalResult, pgl_env::TrajectoryFile)> {
+    let file = pgl_env::SuiteFile::read(suite)?;
+    let instances = file.to_instances()?;
+    let suite_ref = file.suite_ref();
+    let mut cfg = pgl_env::EnvConfig::cube(suite_ref.size);
+    if let Some(f) = instances.first() {
+        cfg.world.scenario.n_uavs = f.n_uavs();
+    }
+    if let Some(fragment) = env {
+        cfg = pgl_learn::env_override::override_env(&cfg, fragment)?;
+    }
+    Ok(pgl_learn::prior_policy::evaluate_prior(
+        &cfg, instances, suite_ref,
+    )?)
+}
+
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     // Before the evaluation, which can take minutes.
     pgl_env::format::check_writable(&args.out)?;
-    let (ck, note) = pick(&args.checkpoint, args.which)?;
-    match &args.env {
-        Some(f) => eprintln!("evaluating {note} with env fields {f:?}"),
-        None => eprintln!("evaluating {note}"),
-    }
-    let (r, file) =
-        pgl_learn::evaluate::evaluate_checkpoint(&ck, args.suite.as_deref(), args.env.as_deref())
-            .with_context(|| format!("evaluating {}", ck.display()))?;
+    let (r, file) = match (&args.checkpoint, &args.suite) {
+        (Some(dir), _) => {
+            let (ck, note) = pick(dir, args.which)?;
+            match &args.env {
+                Some(f) => eprintln!("evaluating {note} with env fields {f:?}"),
+                None => eprintln!("evaluating {note}"),
+            }
+            pgl_learn::evaluate::evaluate_checkpoint(
+                &ck,
+                args.suite.as_deref(),
+                args.env.as_deref(),
+            )
+            .with_context(|| format!("evaluating {}", ck.display()))?
+        }
+        // A second or so: no progress note, so an error is the first line.
+        (None, Some(suite)) => fly_prior(suite, args.env.as_deref())
+            .with_context(|| format!("flying the prior on {}", suite.display()))?,
+        (None, None) => anyhow::bail!("--checkpoint or --prior with --suite is required"),
+    };
     file.write(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     outln!(
