@@ -14,6 +14,7 @@
 //! | `others` | 5(N−1) or 5K (9 per slot with `neighbour_intent`) | per other UAV (index order, self skipped), or with `neighbours = K` the K nearest visible UAVs (nearest first, ties by index): visible, dx, dy, dz, dist; with `neighbour_intent` also arrived, and the intended move (dx, dy, dz of the unit step towards the first node ahead on its reference path; zeros once arrived) | flag; `/ r_o`; 0/1; −1/0/1; zeros when not visible (dist > r_o) or for empty slots |
 //! | `agent_id` | N or 0 | one-hot of own index (absent with `agent_id = false`) | 0/1 |
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
+//! | `give_way` | 6 | per move (+x,−x,+y,−y,+z,−z): the right-of-way rule would keep this UAV out of the voxel it leads to (another UAV in it, or a flying UAV of lower index next to it; only with `give_way_hint`) | 0/1 |
 //! | `prior_move` | 6 | the move towards the first prior node (one-hot over +x,−x,+y,−y,+z,−z; only with `prior.move_hint`) | 0/1 |
 //! | `prior` | 5K | prior entries (see `prior.rs`), only when the prior is enabled | see `prior.rs` |
 //!
@@ -72,6 +73,10 @@ pub struct ObsLayout {
     pub agent_id_len: usize,
     /// Last action one-hot (7).
     pub last_action: usize,
+    /// The right-of-way flags of the six moves (6, or 0 without `give_way_hint`).
+    pub give_way: usize,
+    /// 6 with the give-way hint, else 0.
+    pub give_way_len: usize,
     /// Move towards the first prior node, one-hot over the six moves (6, or 0 without
     /// `prior.move_hint`).
     pub prior_move: usize,
@@ -95,7 +100,7 @@ impl ObsLayout {
     /// The layout for `n_agents` UAVs, `prior_k` prior entries (0 = no prior) and, when
     /// `move_hint` and `prior_k > 0`, the six-float prior move before the prior entries.
     pub fn with_move_hint(n_agents: usize, prior_k: usize, move_hint: bool) -> Self {
-        Self::build(n_agents, prior_k, move_hint, None, true, false)
+        Self::build(n_agents, prior_k, move_hint, None, true, false, false)
     }
 
     /// The layout an environment with `cfg` has on instances of `n_agents` UAVs.
@@ -108,11 +113,12 @@ impl ObsLayout {
             cfg.neighbours,
             cfg.agent_id,
             cfg.neighbour_intent,
+            cfg.give_way_hint,
         )
     }
 
-    /// Every option: `neighbours` K-nearest slots (None: one per other UAV), the agent id and
-    /// the neighbours' intent in each slot.
+    /// Every option: `neighbours` K-nearest slots (None: one per other UAV), the agent id, the
+    /// neighbours' intent in each slot and the six right-of-way flags.
     pub fn build(
         n_agents: usize,
         prior_k: usize,
@@ -120,6 +126,7 @@ impl ObsLayout {
         neighbours: Option<usize>,
         agent_id: bool,
         neighbour_intent: bool,
+        give_way_hint: bool,
     ) -> Self {
         let other_entry = if neighbour_intent {
             OTHER_ENTRY_INTENT
@@ -138,7 +145,9 @@ impl ObsLayout {
         let others = clearance + 6;
         let agent_id = others + other_entry * others_slots;
         let last_action = agent_id + agent_id_len;
-        let prior_move = last_action + Action::COUNT;
+        let give_way = last_action + Action::COUNT;
+        let give_way_len = if give_way_hint { 6 } else { 0 };
+        let prior_move = give_way + give_way_len;
         let prior_move_len = if move_hint && prior_k > 0 { 6 } else { 0 };
         let prior = prior_move + prior_move_len;
         let obs_dim = prior + PRIOR_ENTRY * prior_k;
@@ -159,6 +168,8 @@ impl ObsLayout {
             agent_id,
             agent_id_len,
             last_action,
+            give_way,
+            give_way_len,
             prior_move,
             prior_move_len,
             prior,
@@ -279,6 +290,13 @@ impl Env {
             }
             if self.last_action[i] != NO_ACTION {
                 o[l.last_action + self.last_action[i] as usize] = 1.0;
+            }
+            if l.give_way_len > 0 && !self.arrived[i] {
+                for (k, m) in Action::MOVES.into_iter().enumerate() {
+                    if crate::right_of_way::gives_way(&self.pos, &self.arrived, i, p.step(m)) {
+                        o[l.give_way + k] = 1.0;
+                    }
+                }
             }
             if l.prior_k > 0 {
                 let inp = PriorInput {
@@ -618,6 +636,46 @@ mod tests {
             err.contains("neighbour_intent") && err.contains("prior.enabled"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn give_way_hint_flags_the_moves_right_of_way_would_mask() {
+        let hinted = EnvConfig {
+            give_way_hint: true,
+            ..EnvConfig::default()
+        };
+        let masked = EnvConfig {
+            right_of_way: true,
+            ..EnvConfig::default()
+        };
+        let (h, m, plain) = (crowd(&hinted), crowd(&masked), crowd(&EnvConfig::default()));
+        let (lh, lp) = (*h.layout(), *plain.layout());
+        assert_eq!((lh.give_way, lh.give_way_len), (lp.last_action + 7, 6));
+        assert_eq!(lh.obs_dim, lp.obs_dim + 6);
+        assert_eq!(lp.give_way_len, 0);
+        let (oh, op) = (obs_of(&h), obs_of(&plain));
+        let mut avail = [vec![0.0; 5 * 7], vec![0.0; 5 * 7]];
+        m.write_avail(&mut avail[0]);
+        plain.write_avail(&mut avail[1]);
+        let mut flagged = 0;
+        for i in 0..5 {
+            let a = &oh[i * lh.obs_dim..(i + 1) * lh.obs_dim];
+            let b = &op[i * lp.obs_dim..(i + 1) * lp.obs_dim];
+            // Every other field is where it was, with the same values.
+            assert_eq!(&a[..lh.give_way], &b[..lp.give_way]);
+            assert_eq!(&a[lh.give_way + 6..], &b[lp.give_way..]);
+            for k in 0..6 {
+                let masked_by_rule = avail[1][i * 7 + k] == 1.0 && avail[0][i * 7 + k] == 0.0;
+                assert_eq!(
+                    a[lh.give_way + k] == 1.0,
+                    masked_by_rule,
+                    "UAV {i}, move {k}"
+                );
+                flagged += usize::from(masked_by_rule);
+            }
+        }
+        // UAV 2 is next to UAV 0: 0 may not enter 2's voxel, and 2 gives way around 0.
+        assert!(oh[lh.give_way + Action::PlusY.index()] == 1.0 && flagged > 2);
     }
 
     #[test]
