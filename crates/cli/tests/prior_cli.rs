@@ -105,6 +105,30 @@ fn the_prior_flown_is_blind_astar_and_right_of_way_removes_its_collisions() {
     ));
     let row = verdicts(dir, "row.json");
     assert!(row.iter().all(|(_, o)| o != "collision"), "{row:?}");
+    // The same masks from an experiment file (as a sweep flies the prior of an experiment):
+    // the same episodes, whatever learner and grid the file names.
+    std::fs::write(
+        dir.join("exp.toml"),
+        "algo = \"no-prior\"\ngrid = 30\n[env]\nright_of_way = true\nparked_as_obstacles = true\n",
+    )
+    .unwrap();
+    assert_ok(&pglqmix(
+        &[
+            "eval",
+            "--prior",
+            "--train-config",
+            "exp.toml",
+            "--suite",
+            "s.json",
+            "--out",
+            "row2.json",
+        ],
+        dir,
+    ));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("row.json")).unwrap(),
+        std::fs::read_to_string(dir.join("row2.json")).unwrap()
+    );
 }
 
 #[test]
@@ -165,5 +189,35 @@ fn prior_misuse_is_one_clear_error() {
         dir,
     );
     assert_clean_error(&o, &["missing.json"]);
+    // --train-config only with --prior; a bad file is named with the field.
+    let o = pglqmix(
+        &[
+            "eval",
+            "--checkpoint",
+            "x",
+            "--train-config",
+            "c.toml",
+            "--out",
+            "t.json",
+        ],
+        dir,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(harness::stderr(&o).contains("--prior"));
+    std::fs::write(dir.join("bad.toml"), "[env]\nright_of_way = 3\n").unwrap();
+    let o = pglqmix(
+        &[
+            "eval",
+            "--prior",
+            "--train-config",
+            "bad.toml",
+            "--suite",
+            "s.json",
+            "--out",
+            "t.json",
+        ],
+        dir,
+    );
+    assert_clean_error(&o, &["bad.toml", "right_of_way"]);
     assert!(!dir.join("t.json").exists(), "no file from a failed run");
 }

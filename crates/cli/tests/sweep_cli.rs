@@ -142,6 +142,66 @@ fn a_sweep_runs_skips_when_done_and_reports() {
     assert_ok(&o);
 }
 
+/// `prior` flies the A* prior in the environment of the run's experiment (here with right of
+/// way, under which no UAVs meet), and the report names it beside the planners; `--only`
+/// runs a part of a sweep.
+#[test]
+fn the_prior_is_flown_under_the_experiments_masks() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("row.toml"),
+        "grid = 8\neval_count = 16\n[env]\nright_of_way = true\n\
+         [env.world.scenario]\nn_uavs = 6\nplacement = \"cross\"\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("p.toml"),
+        "[sweep]\nalgos = [\"prior\", \"astar\"]\ngrids = [8]\nbaseline = false\n\
+         [sweep.experiments]\nrow = \"row.toml\"\n",
+    )
+    .unwrap();
+    // --only runs the runs of the algorithms it names and leaves the rest pending.
+    let o = pglqmix(
+        &["sweep", "p.toml", "--out", "out", "--only", "ippo"],
+        dir.path(),
+    );
+    assert_clean_error(&o, &["--only \"ippo\"", "it has: prior, astar"]);
+    let text = assert_ok(&pglqmix(
+        &["sweep", "p.toml", "--out", "out", "--only", "astar"],
+        dir.path(),
+    ));
+    assert!(
+        text.contains("1 done (1 now, 0 before)") && text.contains("1 pending"),
+        "{text}"
+    );
+    let out = dir.path().join("out");
+    assert_eq!(states(&out), ["pending", "done"]);
+    assert_ok(&pglqmix(&["sweep", "p.toml", "--out", "out"], dir.path()));
+    assert_eq!(states(&out), ["done", "done"]);
+    let rows = manifest(&out);
+    assert_eq!(rows[0]["name"], "prior-8-row");
+    assert!(rows[0]["command"].as_str().unwrap().contains(
+        "pglqmix eval --prior --suite prior-8-row/suite.json --train-config experiments/row.toml"
+    ));
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("prior-8-row/validation.json")).unwrap(),
+    )
+    .unwrap();
+    let outcomes: Vec<&str> = v["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["outcome"].as_str().unwrap())
+        .collect();
+    assert_eq!(outcomes.len(), 16);
+    assert!(!outcomes.contains(&"collision"), "{outcomes:?}");
+    let md = assert_ok(&pglqmix(
+        &["report", "out", "--out", "rep", "--bootstrap-reps", "200"],
+        dir.path(),
+    ));
+    assert!(md.contains("A* prior flown"), "{md}");
+}
+
 #[cfg(unix)]
 #[test]
 fn sigterm_interrupts_the_sweep_and_the_same_command_resumes() {

@@ -181,6 +181,7 @@ pub fn display_name(algo: &str) -> String {
         "cbs" => "CBS",
         "pp" | "prioritized" | "prioritised" => "PP",
         "astar" | "a*" | "independent-astar" => "Independent A*",
+        "prior" => "A* prior flown",
         _ => return algo.to_string(),
     }
     .to_string()
@@ -189,7 +190,7 @@ pub fn display_name(algo: &str) -> String {
 /// Sort key placing rows in the paper's order (PGL-QMIX, No-Prior, No-iLSTM, No-sLSTM, MAPPO,
 /// QMIX, VDN), then the classical planners, then anything else by name.
 pub fn paper_order(algo: &str) -> (usize, String) {
-    const ORDER: [&str; 10] = [
+    const ORDER: [&str; 11] = [
         "PGL-QMIX",
         "No-Prior",
         "No-iLSTM",
@@ -200,6 +201,7 @@ pub fn paper_order(algo: &str) -> (usize, String) {
         "CBS",
         "PP",
         "Independent A*",
+        "A* prior flown",
     ];
     let name = display_name(algo);
     let rank = ORDER.iter().position(|&o| o == name).unwrap_or(ORDER.len());

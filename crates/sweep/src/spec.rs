@@ -5,7 +5,7 @@
 //!
 //! ```toml
 //! [sweep]
-//! algos = ["pgl-qmix", "qmix", "cbs"]   # learners and planners (astar, pp, cbs)
+//! algos = ["pgl-qmix", "qmix", "cbs"]   # learners and planners (astar, pp, cbs, prior)
 //! grids = [20, 30, 40]                  # default [20, 30, 40]
 //! seeds = [1, 2, 3]                     # default [1, 2, 3]; learners only
 //! # steps = 150000                      # default: the experiment's total_steps
@@ -36,11 +36,15 @@ pub enum Planner {
     Pp,
     /// Conflict-based search (optimal).
     Cbs,
+    /// The A* prior flown through the environment of the run's experiment (`pglqmix eval
+    /// --prior`): independent A* under the paper's rules, the baseline of an experiment's
+    /// masks (parked UAVs as obstacles, right of way) otherwise.
+    Prior,
 }
 
 impl Planner {
     /// Every planner, in the order of the paper's tables.
-    pub const ALL: [Planner; 3] = [Planner::Astar, Planner::Pp, Planner::Cbs];
+    pub const ALL: [Planner; 4] = [Planner::Astar, Planner::Pp, Planner::Cbs, Planner::Prior];
 
     /// The name used on the command line and in run names.
     pub fn name(self) -> &'static str {
@@ -48,6 +52,7 @@ impl Planner {
             Planner::Astar => "astar",
             Planner::Pp => "pp",
             Planner::Cbs => "cbs",
+            Planner::Prior => "prior",
         }
     }
 }

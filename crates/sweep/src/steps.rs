@@ -4,15 +4,15 @@
 //! - learner: `train` (or `train --resume DIR` when DIR already holds a run), `suite export
 //!   --train-config DIR/config.toml` (the suite the trainer evaluated on), `eval --suite` on
 //!   that file (greedy trajectories of the best checkpoint), `validate --json`;
-//! - planner: `suite export` (the evaluation suite of the run's configuration), `plan`,
-//!   `validate --json`.
+//! - planner: `suite export` (the evaluation suite of the run's configuration), `plan`
+//!   (for `prior`: `eval --prior` in the experiment's environment), `validate --json`.
 //!
 //! Every step but `train` is quick and idempotent, so an interrupted run resumes at its first
 //! unfinished step and only `train` needs its own resume logic.
 
 use std::path::{Path, PathBuf};
 
-use crate::spec::{experiment_copy, RunKind, RunSpec};
+use crate::spec::{experiment_copy, Planner, RunKind, RunSpec};
 
 /// The files a run leaves in its directory besides the learner's own.
 pub const SUITE_FILE: &str = "suite.json";
@@ -164,6 +164,18 @@ pub fn steps(run: &RunSpec, resume: bool) -> Vec<Step> {
                 export.extend(["--train-config", c]);
             }
             export.extend(["--out", &suite]);
+            if p == Planner::Prior {
+                let mut fly = vec!["eval", "--prior", "--suite", &suite];
+                if let Some(c) = &copy {
+                    fly.extend(["--train-config", c]);
+                }
+                fly.extend(["--out", &traj]);
+                return vec![
+                    Step::new("suite", &export),
+                    Step::new("plan", &fly),
+                    validate,
+                ];
+            }
             vec![
                 Step::new("suite", &export),
                 Step::new(
@@ -191,7 +203,6 @@ pub fn steps(run: &RunSpec, resume: bool) -> Vec<Step> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::Planner;
     use pgl_learn::Algo;
 
     fn learner() -> RunSpec {
@@ -254,6 +265,31 @@ mod tests {
              --stats cbs-30/stats.json --max-steps 150"
         );
         assert_eq!(s[2].name, "validate");
+    }
+
+    #[test]
+    fn the_prior_is_flown_in_the_experiments_environment() {
+        let run = RunSpec {
+            name: "prior-20-row".into(),
+            kind: RunKind::Planner(Planner::Prior),
+            grid: 20,
+            seed: None,
+            experiment: Some("row".into()),
+            steps: None,
+            eval_interval: None,
+            max_steps: 200,
+        };
+        let shown: Vec<String> = steps(&run, false).iter().map(Step::display).collect();
+        assert_eq!(
+            shown[..2],
+            [
+                "pglqmix suite export --size 20 --train-config experiments/row.toml --out \
+                 prior-20-row/suite.json",
+                "pglqmix eval --prior --suite prior-20-row/suite.json --train-config \
+                 experiments/row.toml --out prior-20-row/trajectories.json",
+            ]
+        );
+        assert!(shown[2].starts_with("pglqmix validate"));
     }
 
     #[test]

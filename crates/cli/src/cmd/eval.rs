@@ -34,10 +34,15 @@ pub struct EvalArgs {
     pub checkpoint: Option<PathBuf>,
     /// Fly the A* prior instead of a learned policy: each UAV takes its reference path's next
     /// move when that move is available, else stays (the baseline of a mask such as
-    /// --env 'right_of_way = true'). Needs --suite; the environment is the default one, with
-    /// --env applied.
+    /// --env 'right_of_way = true'). Needs --suite; the environment is that of `pglqmix
+    /// train`'s defaults (or of --train-config), with --env applied.
     #[arg(long, conflicts_with_all = ["checkpoint", "which"], requires = "suite")]
     pub prior: bool,
+    /// With --prior: fly it in the environment of a training configuration (an experiment
+    /// TOML or a run's config.toml), e.g. with its parked_as_obstacles or right_of_way masks,
+    /// as the learners of that experiment were trained and evaluated.
+    #[arg(long, requires = "prior", value_name = "FILE")]
+    pub train_config: Option<PathBuf>,
     /// With a run directory: evaluate its `best` or its `last` checkpoint.
     #[arg(long, value_enum)]
     pub which: Option<Which>,
@@ -93,12 +98,24 @@ pub(crate) fn pick(dir: &Path, which: Option<Which>) -> anyhow::Result<(PathBuf,
 /// Flies the prior on the suite file `suite` under the default environment with `env` applied.
 fn fly_prior(
     suite: &Path,
+    train_config: Option<&Path>,
     env: Option<&str>,
 ) -> anyhow::Result<(pgl_learn::evaluate::EvalResult, pgl_env::TrajectoryFile)> {
+    // The environment the learners of that configuration (default: `pglqmix train`'s) train
+    // and are evaluated in, so that returns compare too. The file first: a bad one is
+    // reported before the suite is read.
+    let mut trained = match train_config {
+        Some(p) => pgl_learn::TrainConfig::load_with(Some(p), &pgl_learn::RunOverrides::default())
+            .with_context(|| format!("--train-config {}", p.display()))?,
+        None => pgl_learn::TrainConfig::default(),
+    };
     let file = pgl_env::SuiteFile::read(suite)?;
     let instances = file.to_instances()?;
     let suite_ref = file.suite_ref();
-    let mut cfg = pgl_env::EnvConfig::cube(suite_ref.size);
+    trained.grid = suite_ref.size;
+    let mut cfg = trained.env_config();
+    // Whatever learner the file names: the prior flown needs its reference paths.
+    cfg.prior.enabled = true;
     if let Some(f) = instances.first() {
         cfg.world.scenario.n_uavs = f.n_uavs();
     }
@@ -128,7 +145,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             .with_context(|| format!("evaluating {}", ck.display()))?
         }
         // A second or so: no progress note, so an error is the first line.
-        (None, Some(suite)) => fly_prior(suite, args.env.as_deref())
+        (None, Some(suite)) => fly_prior(suite, args.train_config.as_deref(), args.env.as_deref())
             .with_context(|| format!("flying the prior on {}", suite.display()))?,
         (None, None) => anyhow::bail!("--checkpoint or --prior with --suite is required"),
     };

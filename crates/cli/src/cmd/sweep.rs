@@ -43,6 +43,15 @@ pub struct SweepArgs {
     /// Run failed runs again (from the step that failed).
     #[arg(long)]
     retry_failed: bool,
+    /// Run only the runs of these algorithms (comma-separated, e.g. qmix,vdn,mappo,cbs); the
+    /// others stay pending for a later call (the same sweep, without --only, runs them).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "ALGOS",
+        conflicts_with = "slurm"
+    )]
+    only: Vec<String>,
     /// Replace a different sweep in --out (unchanged runs are kept, changed ones start
     /// afresh).
     #[arg(long)]
@@ -329,17 +338,53 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         threads,
         retry_failed: args.retry_failed,
     };
+    let indices = selected(&p.record.sweep.runs, &args.only)?;
     eprintln!(
-        "sweep {}: {} run(s), {} at a time{}",
+        "sweep {}: {} run(s){}, {} at a time{}",
         out.display(),
         p.rows.len(),
+        if args.only.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({} of them with --only {})",
+                indices.len(),
+                args.only.join(",")
+            )
+        },
         args.jobs,
         threads.map_or(String::new(), |t| format!(", {t} training thread(s) each"))
     );
     let stop = stop_flag()?;
-    let indices: Vec<usize> = (0..p.rows.len()).collect();
     let o = run_with_display(&layout, &p.record, &indices, &cfg, &stop)?;
     finish(&layout, &o, stop.load(Ordering::Relaxed))
+}
+
+/// The indices of the runs to run: all, or those of the algorithms `only` names, each of which
+/// must be an algorithm of the sweep.
+fn selected(runs: &[pgl_sweep::RunSpec], only: &[String]) -> anyhow::Result<Vec<usize>> {
+    if only.is_empty() {
+        return Ok((0..runs.len()).collect());
+    }
+    let mut have: Vec<&str> = Vec::new();
+    for r in runs {
+        if !have.contains(&r.kind.algo_name()) {
+            have.push(r.kind.algo_name());
+        }
+    }
+    for a in only {
+        anyhow::ensure!(
+            have.contains(&a.trim()),
+            "--only {a:?}: not an algorithm of this sweep (it has: {})",
+            have.join(", ")
+        );
+    }
+    Ok(runs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| only.iter().any(|a| a.trim() == r.kind.algo_name()))
+        .map(|(i, _)| i)
+        .collect())
 }
 
 fn run_one(a: RunOneArgs) -> anyhow::Result<ExitCode> {
