@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Right of way (`env.right_of_way`, docs/ENV.md "Right of way") on the crossing-traffic suites:
 # the A* prior flown without learning (`pglqmix eval --prior`) and every published traffic
-# policy (results/traffic-N/weights/sS, results/traffic-N/parked/weights/sS), each flown under
+# policy (results/traffic-N/weights/sS, results/traffic-N/{parked,giveway}/weights/sS), each flown under
 # four sets of masks, whatever it was trained with: none (the paper's rules), parked UAVs as
 # obstacles, right of way, both. Every trajectory file is validated by our rules; matrix.csv
 # has one row per policy, suite and masks: successes, collisions, timeouts, and the mean over
@@ -30,7 +30,7 @@ for suite in traffic-4 traffic-8 traffic-16 traffic-16-40; do
   "$B" validate --suite "$S/suite.json" --trajectories "$S/cbs.json" --json > "$D/cells/cbs-on-$suite.validate.json" || true
   policies=(prior)
   # The policies trained on 20³ fly the 20³ suites.
-  [ "$suite" != traffic-16-40 ] && policies+=(results/traffic-{4,8,16}/weights/s* results/traffic-{8,16}/parked/weights/s*)
+  [ "$suite" != traffic-16-40 ] && policies+=(results/traffic-{4,8,16}/weights/s* results/traffic-{8,16}/{parked,giveway}/weights/s*)
   for p in "${policies[@]}"; do
     [ "$p" = prior ] || [ -d "$p" ] || continue
     if [ "$p" = prior ]; then name=prior; else

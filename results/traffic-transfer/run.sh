@@ -6,7 +6,9 @@
 # as obstacles for the others (`eval --env "parked_as_obstacles = true"`; docs/ENV.md, "Parked
 # UAVs"), whatever the policy was trained with: transfer-parked.csv. Last the policies trained
 # with that option (results/traffic-N/parked/weights/sS, experiments/traffic-N-parked.toml),
-# which fly with it as trained: transfer-trained-parked.csv. The trajectories and validations
+# which fly with it as trained: transfer-trained-parked.csv; and those trained with the
+# give-way flags too (results/traffic-N/giveway/weights/sS, experiments/traffic-8-giveway.toml):
+# transfer-trained-giveway.csv. The trajectories and validations
 # go to cells/ (not committed; re-made in a few minutes).
 #   results/traffic-transfer/run.sh            # BIN=path/to/pglqmix to use another binary
 set -euo pipefail
@@ -14,17 +16,21 @@ cd "$(dirname "$0")/../.."
 B=${BIN:-target/release/pglqmix}
 D=results/traffic-transfer
 mkdir -p "$D/cells"
-for mode in plain parked trained-parked; do
+for mode in plain parked trained-parked trained-giveway; do
   csv=$D/transfer.csv
   weights=(results/traffic-*/weights/s*)
   [ "$mode" = parked ] && csv=$D/transfer-parked.csv
-  [ "$mode" = trained-parked ] && csv=$D/transfer-trained-parked.csv && weights=(results/traffic-*/parked/weights/s*)
+  case $mode in trained-*)
+    csv=$D/transfer-$mode.csv && weights=(results/traffic-*/"${mode#trained-}"/weights/s*) ;;
+  esac
   out="$csv.tmp"
   echo "trained_on,seed,evaluated_on,episodes,successes,collisions,timeouts,success_rate,mean_soc" > "$out"
   for w in "${weights[@]}"; do
     [ -d "$w" ] || continue
     trained=$(basename "$(dirname "$(dirname "$w")")")
-    [ "$mode" = trained-parked ] && trained=$(basename "$(dirname "$(dirname "$(dirname "$w")")")")-parked
+    case $mode in trained-*)
+      trained=$(basename "$(dirname "$(dirname "$(dirname "$w")")")")-${mode#trained-} ;;
+    esac
     seed=$(basename "$w")
     for suite in results/traffic-4 results/traffic-8 results/traffic-16; do
       m=$(basename "$suite")
