@@ -176,6 +176,23 @@ fn the_prior_is_flown_under_the_experiments_masks() {
     );
     let out = dir.path().join("out");
     assert_eq!(states(&out), ["pending", "done"]);
+    // A report of the half-done sweep leaves the pending run out of every table, and says so.
+    let md = assert_ok(&pglqmix(
+        &["report", "out", "--out", "rep0", "--bootstrap-reps", "200"],
+        dir.path(),
+    ));
+    assert!(
+        md.contains("Not done, so left out of every table: 1 pending"),
+        "{md}"
+    );
+    assert!(
+        md.contains("| Independent A* | 8³ | final greedy success |"),
+        "{md}"
+    );
+    assert!(
+        !md.contains("| A* prior flown | 8³ | final greedy success |"),
+        "{md}"
+    );
     assert_ok(&pglqmix(&["sweep", "p.toml", "--out", "out"], dir.path()));
     assert_eq!(states(&out), ["done", "done"]);
     let rows = manifest(&out);
@@ -199,7 +216,11 @@ fn the_prior_is_flown_under_the_experiments_masks() {
         &["report", "out", "--out", "rep", "--bootstrap-reps", "200"],
         dir.path(),
     ));
-    assert!(md.contains("A* prior flown"), "{md}");
+    assert!(
+        md.contains("| A* prior flown | 8³ | final greedy success |"),
+        "{md}"
+    );
+    assert!(!md.contains("Not done"), "{md}");
 }
 
 #[cfg(unix)]

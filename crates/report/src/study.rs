@@ -325,13 +325,31 @@ fn runs_section(root: &Path, runs: &[StudyRun]) -> String {
 pub fn study_report(req: &StudyRequest) -> Result<ReportOutput> {
     req.curves.validate()?;
     let runs = discover(&req.runs_dir)?;
+    // A sweep's run that is not done (pending, running, interrupted, failed) has no final
+    // policy and at most a partial curve: it is left out of every table, and said so.
+    let finished = |r: &&StudyRun| r.state.as_deref().is_none_or(|s| s == "done");
     let mut variants: BTreeMap<&str, Vec<&StudyRun>> = BTreeMap::new();
-    for r in &runs {
+    for r in runs.iter().filter(finished) {
         variants.entry(r.variant.as_str()).or_default().push(r);
     }
+    let mut not_done: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in runs.iter().filter(|r| !finished(r)) {
+        *not_done
+            .entry(r.state.as_deref().unwrap_or("?"))
+            .or_default() += 1;
+    }
+    let left_out = if not_done.is_empty() {
+        String::new()
+    } else {
+        let counts: Vec<String> = not_done.iter().map(|(s, n)| format!("{n} {s}")).collect();
+        format!(
+            " Not done, so left out of every table: {} (listed under Runs).",
+            counts.join(", ")
+        )
+    };
     let mut o = ReportOutput::default();
     let mut md = format!(
-        "# Report of {}\n\n{} run(s); definitions in docs/REPORT.md.\n\n",
+        "# Report of {}\n\n{} run(s); definitions in docs/REPORT.md.{left_out}\n\n",
         req.runs_dir.display(),
         runs.len()
     );
