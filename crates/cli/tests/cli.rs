@@ -201,6 +201,15 @@ fn bad_inputs_are_clear_errors_and_leave_no_file() {
         dir,
     );
     assert_clean_error(&o, "density");
+    // An empty suite: no rate over it is defined.
+    let o = pglqmix(
+        &[
+            "suite", "export", "--size", "8", "--count", "0", "--out", "x.json",
+        ],
+        dir,
+    );
+    assert_clean_error(&o, "`suite.count`: 0 instances: a suite needs at least one");
+    assert!(!dir.join("x.json").exists(), "an empty suite was written");
     // Far more UAVs than a 3³ grid can hold at distinct, separated voxels.
     let o = pglqmix(
         &[

@@ -47,6 +47,14 @@ fn edits() -> Vec<Edit> {
             vec!["instance 0", "`starts`", "no UAV"],
         ),
         (
+            "empty",
+            |f| {
+                f.instances.clear();
+                f.count = 0;
+            },
+            vec!["`count` is 0", "at least one instance"],
+        ),
+        (
             "index",
             |f| f.instances[2].index = 7,
             vec!["instance 2", "`index`", "7"],

@@ -27,7 +27,8 @@ fn show(p: [i32; 3]) -> String {
     format!("[{}, {}, {}]", p[0], p[1], p[2])
 }
 
-/// The header's invariants: `count` matches the instances, the world's map is the `size`³ cube.
+/// The header's invariants: `count` is positive and matches the instances, the world's map is
+/// the `size`³ cube.
 pub(crate) fn check_header(file: &SuiteFile) -> Result<(), EnvError> {
     if file.instances.len() != file.count {
         return Err(bad(format!(
@@ -35,6 +36,12 @@ pub(crate) fn check_header(file: &SuiteFile) -> Result<(), EnvError> {
             file.count,
             file.instances.len()
         )));
+    }
+    if file.count == 0 {
+        return Err(bad(
+            "header `count` is 0: a suite needs at least one instance, or no rate over it is defined"
+                .into(),
+        ));
     }
     let d = file.world.map.dims;
     if d != Dims::cube(file.size) {

@@ -265,6 +265,12 @@ impl Suite {
                 ),
             ));
         }
+        if self.count == 0 {
+            return Err(EnvError::config(
+                "suite.count",
+                "0 instances: a suite needs at least one, or no rate over it is defined",
+            ));
+        }
         (0..self.count).map(|k| self.instance(k)).collect()
     }
 }
