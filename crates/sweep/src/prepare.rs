@@ -4,13 +4,21 @@
 //! unchanged run, moves the directory of a changed run aside (`<run>.replaced-N`) so it starts
 //! afresh, and drops the runs the new sweep no longer has from the manifest (their directories
 //! stay).
+//!
+//! A sweep directory copied without its hidden `.sweep/` folder (a published sweep, or
+//! `cp dir/*`) still records every run's state in `manifest.jsonl`: a run without a state file
+//! takes its state from there, so finished runs stay finished instead of being started again
+//! over their own outputs.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::error::{Result, SweepError};
-use crate::manifest::{write_atomic, write_manifest, Layout, ManifestRow, SweepRecord};
+use crate::manifest::{
+    read_manifest, write_atomic, write_manifest, write_status, Layout, ManifestRow, SweepRecord,
+};
 use crate::spec::RunSpec;
+use crate::state::RunState;
 
 /// What [`prepare`] found and did.
 #[derive(Debug)]
@@ -101,6 +109,7 @@ pub fn prepare(layout: &Layout, new: SweepRecord, force: bool) -> Result<Prepare
                 "{} holds this sweep already: finished runs are skipped, interrupted ones resumed",
                 layout.root.display()
             ));
+            restore_states(layout, &mut notes)?;
             // Keep the original record (its invocation), only the rows are refreshed.
             let rows = write_manifest(layout, old)?;
             return Ok(Prepared {
@@ -119,6 +128,7 @@ pub fn prepare(layout: &Layout, new: SweepRecord, force: bool) -> Result<Prepare
             )));
         }
         Some(old) => {
+            restore_states(layout, &mut notes)?;
             notes.push(format!(
                 "replacing the sweep in {}: {}",
                 layout.root.display(),
@@ -128,17 +138,7 @@ pub fn prepare(layout: &Layout, new: SweepRecord, force: bool) -> Result<Prepare
                 if same_run(old, &new, r) {
                     continue;
                 }
-                let dir = layout.run_dir(&r.name);
-                if dir.exists() {
-                    let mut k = 1;
-                    let aside = loop {
-                        let p = layout.root.join(format!("{}.replaced-{k}", r.name));
-                        if !p.exists() {
-                            break p;
-                        }
-                        k += 1;
-                    };
-                    std::fs::rename(&dir, &aside).map_err(|e| SweepError::io(&dir, e))?;
+                if let Some(aside) = move_aside(layout, &r.name)? {
                     notes.push(format!(
                         "{} changed: its old directory is now {}",
                         r.name,
@@ -184,6 +184,62 @@ pub fn prepare(layout: &Layout, new: SweepRecord, force: bool) -> Result<Prepare
         rows,
         notes,
     })
+}
+
+/// Gives every run of `manifest.jsonl` that has no state file the state its row records (see
+/// the module doc), and says so in `notes`. A run recorded as interrupted (or running) resumes
+/// from its checkpoints; a copy without them (published runs have none) cannot, so its
+/// directory is moved aside (`RUN.replaced-N`) and the run starts afresh.
+fn restore_states(layout: &Layout, notes: &mut Vec<String>) -> Result<()> {
+    let path = layout.manifest();
+    if !path.exists() {
+        return Ok(());
+    }
+    let mut n = 0;
+    for row in read_manifest(&path)? {
+        if row.status.state == RunState::Pending || layout.state(&row.name).exists() {
+            continue;
+        }
+        let resumable = matches!(row.status.state, RunState::Done | RunState::Failed)
+            || layout.run_dir(&row.name).join("checkpoints").is_dir();
+        if resumable {
+            write_status(layout, &row.name, &row.status)?;
+            n += 1;
+        } else if let Some(aside) = move_aside(layout, &row.name)? {
+            notes.push(format!(
+                "{} was {} and its copy has no checkpoints to resume from: its directory is now \
+                 {}, and it starts afresh",
+                row.name,
+                row.status.state.name(),
+                aside.display()
+            ));
+        }
+    }
+    if n > 0 {
+        notes.push(format!(
+            "{n} run(s) had no state file under {}: their states are taken from manifest.jsonl",
+            layout.root.join(".sweep").display()
+        ));
+    }
+    Ok(())
+}
+
+/// Moves run `name`'s directory, if there is one, to the first free `name.replaced-N`.
+fn move_aside(layout: &Layout, name: &str) -> Result<Option<std::path::PathBuf>> {
+    let dir = layout.run_dir(name);
+    if !dir.exists() {
+        return Ok(None);
+    }
+    let mut k = 1;
+    let aside = loop {
+        let p = layout.root.join(format!("{name}.replaced-{k}"));
+        if !p.exists() {
+            break p;
+        }
+        k += 1;
+    };
+    std::fs::rename(&dir, &aside).map_err(|e| SweepError::io(&dir, e))?;
+    Ok(Some(aside))
 }
 
 fn remove_if_exists(path: &Path) -> Result<()> {
@@ -244,6 +300,60 @@ mod tests {
             "{:?}",
             f.notes
         );
+    }
+
+    #[test]
+    fn a_copy_without_its_hidden_state_keeps_the_states_of_its_manifest() {
+        let dir = tempfile::tempdir().unwrap();
+        let layout = Layout::new(dir.path());
+        prepare(&layout, record("1, 2"), false).unwrap();
+        let done = RunStatus {
+            state: RunState::Done,
+            steps_done: 4,
+            wall_s: 12.5,
+            attempts: 1,
+            ..Default::default()
+        };
+        write_status(&layout, "vdn-20-s1", &done).unwrap();
+        prepare(&layout, record("1, 2"), false).unwrap();
+        // Published without `.sweep/`: the manifest still says seed 1 is done.
+        std::fs::remove_dir_all(dir.path().join(".sweep")).unwrap();
+        let p = prepare(&layout, record("1, 2"), false).unwrap();
+        assert_eq!(p.rows[0].status, done);
+        assert_eq!(p.rows[1].status.state, RunState::Pending);
+        assert_eq!(read_status(&layout, "vdn-20-s1").unwrap(), done);
+        assert!(
+            p.notes
+                .iter()
+                .any(|n| n.contains("1 run(s)") && n.contains("manifest.jsonl")),
+            "{:?}",
+            p.notes
+        );
+        // An interrupted run whose copy has no checkpoints is moved aside and starts afresh.
+        let interrupted = RunStatus {
+            state: RunState::Interrupted,
+            attempts: 1,
+            ..Default::default()
+        };
+        write_status(&layout, "vdn-20-s2", &interrupted).unwrap();
+        std::fs::create_dir_all(layout.run_dir("vdn-20-s2")).unwrap();
+        prepare(&layout, record("1, 2"), false).unwrap();
+        std::fs::remove_dir_all(dir.path().join(".sweep")).unwrap();
+        let p = prepare(&layout, record("1, 2"), false).unwrap();
+        assert_eq!(p.rows[0].status, done);
+        assert_eq!(p.rows[1].status.state, RunState::Pending);
+        assert!(!layout.run_dir("vdn-20-s2").exists());
+        assert!(dir.path().join("vdn-20-s2.replaced-1").is_dir());
+        assert!(
+            p.notes
+                .iter()
+                .any(|n| n.contains("vdn-20-s2 was interrupted") && n.contains("afresh")),
+            "{:?}",
+            p.notes
+        );
+        // A state file, where there is one, wins over the manifest's row.
+        let again = prepare(&layout, record("1, 2"), false).unwrap();
+        assert!(!again.notes.iter().any(|n| n.contains("manifest.jsonl")));
     }
 
     #[test]
