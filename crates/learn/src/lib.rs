@@ -28,6 +28,7 @@ pub mod env_override;
 pub mod error;
 pub mod evaluate;
 pub mod ff;
+pub mod init;
 pub mod launch;
 pub mod mappo;
 pub mod memory;

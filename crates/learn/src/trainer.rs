@@ -83,8 +83,11 @@ fn rng_for(seed: u64) -> ChaCha8Rng {
 impl Trainer {
     /// Builds networks, environments and the evaluation suite for `cfg`, then opens the run
     /// directory with `open` (so a failure to build writes nothing).
+    /// With `warm`, a configured `init_weights` is applied before the directory is opened (a
+    /// resumed run loads its own checkpoint instead).
     fn build(
         cfg: &TrainConfig,
+        warm: bool,
         open: impl FnOnce() -> Result<RunDir, LearnError>,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
@@ -98,12 +101,20 @@ impl Trainer {
             obs_dim,
             state_dim,
         };
-        let learner = QLearner::new(cfg.algo.spec(), dims, cfg, cfg.seed)?;
+        let mut learner = QLearner::new(cfg.algo.spec(), dims, cfg, cfg.seed)?;
+        let init = match (&cfg.init_weights, warm) {
+            (Some(dir), true) => Some(crate::init::warm_start(dir, &mut learner)?),
+            _ => None,
+        };
         let rollout = Rollout::new(&env_cfg, cfg.n_envs, cfg.seed, &learner)?;
         let replay = ReplayBuffer::new(cfg.buffer_episodes, rollout.shape());
         let rng = rng_for(cfg.seed);
         let state = TrainState::fresh(&cfg.algo.to_string(), &rng);
         let run = open()?;
+        if let Some(init) = &init {
+            let json = serde_json::to_vec_pretty(init).expect("the record serialises");
+            rundir::write_atomic(&run.root().join("init.json"), &json)?;
+        }
         Ok(Self {
             cfg: cfg.clone(),
             learner,
@@ -122,7 +133,7 @@ impl Trainer {
     pub fn create(cfg: &TrainConfig, root: &Path) -> Result<Self, LearnError> {
         cfg.validate()?;
         RunDir::check_fresh(root)?;
-        Self::build(cfg, || RunDir::create(root, cfg))
+        Self::build(cfg, true, || RunDir::create(root, cfg))
     }
 
     /// Continues the run in `root` from its `last` checkpoint, or restarts it from step 0 with
@@ -139,7 +150,7 @@ impl Trainer {
         let ck = root.join("checkpoints").join("last");
         if !checkpoint::exists(&ck) {
             let cfg = TrainConfig::from_run_file(&config)?;
-            let mut me = Self::build(&cfg, || {
+            let mut me = Self::build(&cfg, true, || {
                 rundir::discard_progress(root)?;
                 RunDir::reopen(lock, root, 0)
             })?;
@@ -149,7 +160,7 @@ impl Trainer {
         let cfg = checkpoint::load_config(&ck)?;
         let restored = checkpoint::load_full(&ck)?;
         let steps = restored.state.env_steps;
-        let mut me = Self::build(&cfg, || RunDir::reopen(lock, root, steps))?;
+        let mut me = Self::build(&cfg, false, || RunDir::reopen(lock, root, steps))?;
         checkpoint::load_weights(&ck, &mut me.learner)?;
         if restored.replay.shape() != me.rollout.shape() {
             return Err(LearnError::Checkpoint(

@@ -44,8 +44,13 @@ pub struct TrainArgs {
     /// Run directory (default runs/<algo>-<grid>-s<seed>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Warm start: begin from the parameters of this checkpoint, weights-only checkpoint or run
+    /// directory (`init_weights`; the agent network must match, the mixer is copied where its
+    /// shapes fit). Default: a fresh initialisation, as the paper.
+    #[arg(long, value_name = "DIR")]
+    pub init_weights: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint (other flags are ignored).
-    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "eval_interval", "config", "out"])]
+    #[arg(long, conflicts_with_all = ["algo", "grid", "seed", "steps", "eval_interval", "config", "out", "init_weights"])]
     pub resume: Option<PathBuf>,
     /// Log lines on stdout (one per evaluation) instead of a progress bar or progress lines.
     #[arg(long)]
@@ -120,6 +125,29 @@ fn progress_line(p: &Progress, done: u64, elapsed: Duration) -> String {
     )
 }
 
+/// What the run's `init.json` says of its warm start, in one line.
+fn warm_start_line(src: &std::path::Path, run: &std::path::Path) -> String {
+    let rec: Option<serde_json::Value> = std::fs::read(run.join("init.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    match rec {
+        Some(r) => format!(
+            "warm start from {} ({} trained with {} UAVs on {}³ for {} steps): {} tensors copied, mixer {}",
+            src.display(),
+            r["source_algo"].as_str().unwrap_or("?"),
+            r["source_n_uavs"],
+            r["source_grid"],
+            r["source_env_steps"],
+            r["tensors_copied"],
+            match r["mixer_fresh_because"].as_str() {
+                Some(why) => format!("fresh: {why}"),
+                None => "copied".to_string(),
+            }
+        ),
+        None => format!("warm start from {} (resumed: the run's own checkpoint is loaded)", src.display()),
+    }
+}
+
 /// Defaults ← TOML ← flags.
 fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let overrides = RunOverrides {
@@ -129,7 +157,12 @@ fn resolve(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
         total_steps: args.steps,
         eval_interval: args.eval_interval,
     };
-    Ok(TrainConfig::load_with(args.config.as_deref(), &overrides)?)
+    let mut cfg = TrainConfig::load_with(args.config.as_deref(), &overrides)?;
+    if let Some(dir) = &args.init_weights {
+        cfg.init_weights = Some(dir.clone());
+        cfg.validate()?;
+    }
+    Ok(cfg)
 }
 
 /// The run's key hyperparameters as a small table (CleanRL prints them the same way).
@@ -212,6 +245,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         );
     }
     eprintln!("run directory: {}", trainer.run_dir().display());
+    if let Some(src) = &cfg.init_weights {
+        eprintln!("{}", warm_start_line(src, trainer.run_dir()));
+    }
 
     let tty = std::io::stderr().is_terminal();
     let bar = if args.quiet || !tty {

@@ -131,6 +131,13 @@ pub struct TrainConfig {
     pub hypernet_hidden: usize,
     /// Save the `last` checkpoint every this many environment steps (and always at the end).
     pub checkpoint_interval: u64,
+    /// Warm start (ours; not in the paper, which starts fresh): a checkpoint directory (full or
+    /// weights-only) or a run directory whose parameters the new run's networks start from; the
+    /// agent network must match it, the mixer is copied only where its shapes fit (another N
+    /// leaves it fresh). Relative paths are relative to the working directory. Unset (the
+    /// default): a fresh initialisation. See `init.rs` and docs/LEARN.md, "Warm starts".
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init_weights: Option<std::path::PathBuf>,
     /// The environment (map, scenario, perception, collision rules, prior, reward). Table 1's
     /// max episode length (200) lives here as `env.max_steps`. Three fields are decided by the
     /// run, not by this table, see [`TrainConfig::env_config`]: the map size (`grid`), whether the
@@ -173,6 +180,7 @@ impl Default for TrainConfig {
             qmix_embed: 32,
             hypernet_hidden: 64,
             checkpoint_interval: 10_000,
+            init_weights: None,
             env: EnvConfig::default(),
             mappo: MappoConfig::default(),
         }
