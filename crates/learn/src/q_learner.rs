@@ -21,7 +21,7 @@
 
 use pgl_nn::heads::{td_loss, TdLoss};
 use pgl_nn::optim::{Adam, AdamConfig};
-use pgl_nn::ParamStore;
+use pgl_nn::{ParamId, ParamStore};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -114,6 +114,10 @@ pub struct QLearner {
     gamma: f32,
     tau: f32,
     grad_clip: f32,
+    /// Updates before which the agent network's gradients are dropped (`freeze_agent_updates`).
+    freeze_agent: u64,
+    /// The agent network's parameters (`agent.*`).
+    agent_ids: Vec<ParamId>,
     cache: AgentCache,
     target_cache: AgentCache,
 }
@@ -135,6 +139,10 @@ impl QLearner {
                 ..AdamConfig::default()
             },
         )?;
+        let agent_ids = params
+            .ids()
+            .filter(|&id| params.name(id).starts_with("agent."))
+            .collect();
         Ok(Self {
             dims,
             online,
@@ -146,6 +154,8 @@ impl QLearner {
             gamma: cfg.gamma,
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
+            freeze_agent: cfg.freeze_agent_updates,
+            agent_ids,
             cache: AgentCache::default(),
             target_cache: AgentCache::default(),
         })
@@ -197,6 +207,11 @@ impl QLearner {
         for (g, msum) in groups.iter().zip(msums) {
             let weight = if total > 0.0 { msum / total } else { 0.0 };
             self.accumulate(g, weight as f32, &mut acc)?;
+        }
+        if self.updates < self.freeze_agent {
+            for &id in &self.agent_ids {
+                self.params.grad_mut(id).fill(0.0);
+            }
         }
         let grad_norm = self.params.clip_grad_norm(self.grad_clip)?;
         self.opt.step_with_lr(&mut self.params, lr)?;
@@ -380,6 +395,54 @@ mod tests {
             reward: vec![0.0, r],
             terminated: true,
         }
+    }
+
+    #[test]
+    fn a_frozen_agent_keeps_its_parameters_while_the_mixer_learns() {
+        let n = 2;
+        let shape = EpisodeShape {
+            n_agents: n,
+            obs_dim: OD,
+            state_dim: 2,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut buf = ReplayBuffer::new(64, shape);
+        for _ in 0..64 {
+            buf.push(chain_episode(&mut rng, n)).unwrap();
+        }
+        let cfg = TrainConfig {
+            lstm_hidden: 8,
+            fc_hidden: 8,
+            freeze_agent_updates: 2,
+            ..TrainConfig::default()
+        };
+        let dims = NetDims {
+            n_agents: n,
+            obs_dim: OD,
+            state_dim: 2,
+        };
+        let mut l = QLearner::new(Algo::PglQmix.spec(), dims, &cfg, 1).unwrap();
+        let part = |l: &QLearner, agent: bool| -> Vec<f32> {
+            l.params
+                .ids()
+                .filter(|&id| l.params.name(id).starts_with("agent.") == agent)
+                .flat_map(|id| l.params.value(id).to_vec())
+                .collect()
+        };
+        let (agent0, mixer0) = (part(&l, true), part(&l, false));
+        for _ in 0..2 {
+            let b = buf.sample(16, &mut rng).unwrap();
+            l.update(&b, cfg.lr).unwrap();
+        }
+        assert_eq!(part(&l, true), agent0, "the agent moved while frozen");
+        assert_ne!(part(&l, false), mixer0, "the mixer did not learn");
+        let b = buf.sample(16, &mut rng).unwrap();
+        l.update(&b, cfg.lr).unwrap();
+        assert_ne!(
+            part(&l, true),
+            agent0,
+            "the agent did not learn after the freeze"
+        );
     }
 
     #[test]

@@ -138,6 +138,10 @@ pub struct TrainConfig {
     /// default): a fresh initialisation. See `init.rs` and docs/LEARN.md, "Warm starts".
     #[serde(skip_serializing_if = "Option::is_none")]
     pub init_weights: Option<std::path::PathBuf>,
+    /// Learner updates during which only the mixer learns: the agent network's gradients are
+    /// dropped (ours; default 0, none). For a warm start whose mixer starts fresh (another N),
+    /// so that the new mixer fits the trained agents' Q-values before its gradients reach them.
+    pub freeze_agent_updates: u64,
     /// The environment (map, scenario, perception, collision rules, prior, reward). Table 1's
     /// max episode length (200) lives here as `env.max_steps`. Three fields are decided by the
     /// run, not by this table, see [`TrainConfig::env_config`]: the map size (`grid`), whether the
@@ -181,6 +185,7 @@ impl Default for TrainConfig {
             hypernet_hidden: 64,
             checkpoint_interval: 10_000,
             init_weights: None,
+            freeze_agent_updates: 0,
             env: EnvConfig::default(),
             mappo: MappoConfig::default(),
         }
