@@ -62,6 +62,13 @@ fn bad(dir: &Path, what: impl std::fmt::Display) -> LearnError {
 
 /// The checkpoint directory `dir` names: itself, or a run directory's `checkpoints/last`.
 fn checkpoint_dir(dir: &Path) -> Result<PathBuf, LearnError> {
+    if !dir.is_dir() {
+        return Err(bad(
+            dir,
+            "not a directory (a checkpoint, a weights-only checkpoint or a run directory); a \
+             relative path is relative to the working directory",
+        ));
+    }
     if checkpoint::exists(dir) {
         return Ok(dir.to_path_buf());
     }

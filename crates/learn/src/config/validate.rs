@@ -103,27 +103,17 @@ impl TrainConfig {
         if let Err((field, reason)) = self.mappo.check() {
             return bad(field, reason);
         }
-        if let Some(p) = &self.init_weights {
-            if self.algo == crate::Algo::Mappo {
-                return bad(
-                    "init_weights",
-                    format!(
-                        "{}: warm starts are for the Q-learners (pgl-qmix, no-prior, no-ilstm, \
-                         no-slstm, qmix, vdn), not mappo",
-                        p.display()
-                    ),
-                );
-            }
-            if !p.is_dir() {
-                return bad(
-                    "init_weights",
-                    format!(
-                        "{} is not a directory (a checkpoint, a weights-only checkpoint or a \
-                         run directory)",
-                        p.display()
-                    ),
-                );
-            }
+        if let (Some(p), crate::Algo::Mappo) = (&self.init_weights, self.algo) {
+            // Whether the directory exists is checked when the run starts (`init.rs`), not
+            // here: a run's config.toml must load wherever it is read from.
+            return bad(
+                "init_weights",
+                format!(
+                    "{}: warm starts are for the Q-learners (pgl-qmix, no-prior, no-ilstm, \
+                     no-slstm, qmix, vdn), not mappo",
+                    p.display()
+                ),
+            );
         }
         self.env_config().validate().map_err(|e| match e {
             pgl_env::EnvError::InvalidConfig { field, reason } => ConfigError::InvalidEnv {
