@@ -336,8 +336,13 @@ fn a_changed_sweep_is_refused_unless_forced_and_failed_runs_wait_for_retry() {
     let traj = dir.path().join("out/astar-6-tiny/trajectories.json");
     std::fs::remove_file(&traj).unwrap();
     std::fs::create_dir_all(traj.join("blocker")).unwrap();
+    // Reset the run to pending (without a state file it would take `done` from the manifest).
     let state = dir.path().join("out/.sweep/state/astar-6-tiny.json");
-    std::fs::remove_file(&state).unwrap();
+    std::fs::write(
+        &state,
+        r#"{"state":"pending","exit_code":null,"step":null,"steps_done":0,"wall_s":0.0,"attempts":0,"host":null,"pid":null}"#,
+    )
+    .unwrap();
     let o = pglqmix(&["sweep", "p.toml", "--out", "out"], dir.path());
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
