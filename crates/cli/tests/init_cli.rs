@@ -35,15 +35,20 @@ fn get<'a>(ts: &'a [(String, Vec<f32>)], name: &str) -> &'a [f32] {
     &ts.iter().find(|(n, _)| n == name).unwrap().1
 }
 
-#[test]
-fn a_warm_start_copies_the_agent_and_the_mixer_where_it_fits() {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
+/// Trains the source run `src` (two UAVs, `two.toml`) in `dir`.
+fn train_source(dir: &Path) {
     write(dir, "two.toml", &tiny_knn(2));
     assert_ok(&pglqmix(
         &["train", "--config", "two.toml", "--out", "src", "--quiet"],
         dir,
     ));
+}
+
+#[test]
+fn a_warm_start_copies_the_agent_and_the_mixer_where_it_fits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    train_source(dir);
     assert_ok(&pglqmix(
         &[
             "export-weights",
@@ -139,11 +144,7 @@ fn a_warm_start_copies_the_agent_and_the_mixer_where_it_fits() {
 fn bad_warm_starts_are_clear_errors_and_leave_no_run() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    write(dir, "two.toml", &tiny_knn(2));
-    assert_ok(&pglqmix(
-        &["train", "--config", "two.toml", "--out", "src", "--quiet"],
-        dir,
-    ));
+    train_source(dir);
     let run = |cfg: &str, init: &str, out: &str| {
         pglqmix(
             &[
