@@ -47,28 +47,54 @@ impl FfStack {
 
     /// Forward only: `x [n, in] → [n, out]`.
     pub fn infer(&self, ps: &ParamStore, n: usize, x: &[f32]) -> Result<Vec<f32>, LearnError> {
-        let mut cur = x.to_vec();
+        let mut cur: Option<Vec<f32>> = None;
         for (lin, act) in &self.layers {
             let mut y = vec![0.0; n * lin.out_dim];
-            lin.forward(ps, n, &cur, &mut y)?;
+            lin.forward(ps, n, cur.as_deref().unwrap_or(x), &mut y)?;
             act.forward_inplace(&mut y);
-            cur = y;
+            cur = Some(y);
         }
-        Ok(cur)
+        Ok(cur.unwrap_or_else(|| x.to_vec()))
     }
 
-    /// Forward keeping activations: `x [n, in] → cache.out [n, out]`.
+    /// Forward keeping activations: `x [n, in] → cache.out [n, out]` (`x` is copied into the
+    /// cache; [`FfStack::forward_owned`] takes it without a copy).
     pub fn forward(&self, ps: &ParamStore, n: usize, x: &[f32]) -> Result<FfCache, LearnError> {
+        self.forward_owned(ps, n, x.to_vec())
+    }
+
+    /// [`FfStack::forward`] with the input handed over: it becomes the cache's first layer
+    /// input. A ReLU layer's output is computed from its pre-activation in one pass, and an
+    /// identity layer keeps no pre-activation (its backward reads none), so no layer copies
+    /// its output; the values are those of `forward_inplace`, bit for bit.
+    pub fn forward_owned(
+        &self,
+        ps: &ParamStore,
+        n: usize,
+        x: Vec<f32>,
+    ) -> Result<FfCache, LearnError> {
         let mut cache = FfCache {
             n,
-            ..FfCache::default()
+            inputs: Vec::with_capacity(self.layers.len()),
+            pre: Vec::with_capacity(self.layers.len()),
+            out: Vec::new(),
         };
-        let mut cur = x.to_vec();
+        let mut cur = x;
         for (lin, act) in &self.layers {
             let mut pre = vec![0.0; n * lin.out_dim];
             lin.forward(ps, n, &cur, &mut pre)?;
-            let mut y = pre.clone();
-            act.forward_inplace(&mut y);
+            let (pre, y) = match act {
+                Activation::Identity => (Vec::new(), pre),
+                Activation::Relu => {
+                    let y = pre.iter().map(|v| v.max(0.0)).collect();
+                    (pre, y)
+                }
+                _ => {
+                    let mut y = pre.clone();
+                    act.forward_inplace(&mut y);
+                    (pre, y)
+                }
+            };
             cache.inputs.push(std::mem::replace(&mut cur, y));
             cache.pre.push(pre);
         }
@@ -86,23 +112,29 @@ impl FfStack {
         want_dx: bool,
     ) -> Result<Option<Vec<f32>>, LearnError> {
         let n = cache.n;
-        let mut grad = dy.to_vec();
+        // The gradient w.r.t. the current layer's output; `None` while it is still `dy`
+        // (an identity layer on top leaves it unchanged, so it is not copied).
+        let mut grad: Option<Vec<f32>> = None;
         for (k, (lin, act)) in self.layers.iter().enumerate().rev() {
-            let post = if k + 1 < self.layers.len() {
-                &cache.inputs[k + 1]
-            } else {
-                &cache.out
-            };
-            act.backward(&cache.pre[k], post, &mut grad)?;
+            if *act != Activation::Identity {
+                let post = if k + 1 < self.layers.len() {
+                    &cache.inputs[k + 1]
+                } else {
+                    &cache.out
+                };
+                let g = grad.get_or_insert_with(|| dy.to_vec());
+                act.backward(&cache.pre[k], post, g)?;
+            }
+            let g = grad.as_deref().unwrap_or(dy);
             if k > 0 || want_dx {
                 let mut dx = vec![0.0; n * lin.in_dim];
-                lin.backward(ps, n, &cache.inputs[k], &grad, Some(&mut dx))?;
-                grad = dx;
+                lin.backward(ps, n, &cache.inputs[k], g, Some(&mut dx))?;
+                grad = Some(dx);
             } else {
-                lin.backward(ps, n, &cache.inputs[k], &grad, None)?;
+                lin.backward(ps, n, &cache.inputs[k], g, None)?;
                 return Ok(None);
             }
         }
-        Ok(Some(grad))
+        Ok(Some(grad.unwrap_or_else(|| dy.to_vec())))
     }
 }
