@@ -8,10 +8,12 @@
 //! - [`storage`]: the rollout `[T, B·N, ·]` with masks, ends, truncation values, states.
 //! - [`gae`]: advantages and returns with termination and truncation bootstrapping.
 //! - [`value_norm`]: running mean/std of the value targets.
-//! - [`learner`]: acting, sampling, the PPO update over recurrent chunks.
+//! - [`chunks`]: normalised advantages and the recurrent minibatch chunks.
+//! - [`learner`]: acting, sampling, the PPO update over those chunks.
 //! - [`trainer`], [`checkpoint`]: the on-policy loop and its checkpoints.
 
 pub mod checkpoint;
+pub mod chunks;
 pub mod config;
 pub mod gae;
 pub mod learner;
