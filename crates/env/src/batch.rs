@@ -396,7 +396,7 @@ mod tests {
         };
         let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
         let (n, od, sd) = (b.n_agents(), b.obs_dim(), b.state_dim());
-        assert_eq!((n, od, sd), (4, 90, 53));
+        assert_eq!((n, od, sd), (4, 96, 53));
         assert_eq!(b.obs().len(), 3 * n * od);
         assert_eq!(b.state().len(), 3 * sd);
         assert_eq!(b.avail().len(), 3 * n * 7);

@@ -69,9 +69,10 @@ pub struct EnvConfig {
     /// "Right of way".
     pub right_of_way: bool,
     /// Tell each flying UAV, without masking anything, which of its six moves the rule of
-    /// `right_of_way` would forbid (ours; default false): 6 more observation floats, 1 where
-    /// another UAV is in the voxel the move leads to or a flying UAV of lower index is next to
-    /// it. The policy may still take such a move (and collide); it learns whether to give way.
+    /// `right_of_way` would forbid (ours; default true; false up to commit ce3b17b and in the
+    /// paper's observation): 6 more observation floats, 1 where another UAV
+    /// is in the voxel the move leads to or a flying UAV of lower index is next to it. The
+    /// policy may still take such a move (and collide); it learns whether to give way.
     /// docs/ENV.md, "Right of way".
     pub give_way_hint: bool,
     /// Write the one-hot of the UAV's own index (default true: N floats, the paper's QMIX
@@ -109,7 +110,7 @@ impl Default for EnvConfig {
             neighbour_intent: false,
             parked_as_obstacles: false,
             right_of_way: false,
-            give_way_hint: false,
+            give_way_hint: true,
             agent_id: true,
             train_pool_size: 128,
             train_pool_refresh_steps: 400,

@@ -14,7 +14,7 @@
 //! | `others` | 5(N−1) or 5K (9 per slot with `neighbour_intent`) | per other UAV (index order, self skipped), or with `neighbours = K` the K nearest visible UAVs (nearest first, ties by index): visible, dx, dy, dz, dist; with `neighbour_intent` also arrived, and the intended move (dx, dy, dz of the unit step towards the first node ahead on its reference path; zeros once arrived) | flag; `/ r_o`; 0/1; −1/0/1; zeros when not visible (dist > r_o) or for empty slots |
 //! | `agent_id` | N or 0 | one-hot of own index (absent with `agent_id = false`) | 0/1 |
 //! | `last_action` | 7 | one-hot of the previous action (zeros at t = 0) | 0/1 |
-//! | `give_way` | 6 | per move (+x,−x,+y,−y,+z,−z): the right-of-way rule would keep this UAV out of the voxel it leads to (another UAV in it, or a flying UAV of lower index next to it; only with `give_way_hint`) | 0/1 |
+//! | `give_way` | 6 | per move (+x,−x,+y,−y,+z,−z): the right-of-way rule would keep this UAV out of the voxel it leads to (another UAV in it, or a flying UAV of lower index next to it; with `give_way_hint`, the default) | 0/1 |
 //! | `prior_move` | 6 | the move towards the first prior node (one-hot over +x,−x,+y,−y,+z,−z; only with `prior.move_hint`) | 0/1 |
 //! | `prior` | 5K | prior entries (see `prior.rs`), only when the prior is enabled | see `prior.rs` |
 //!

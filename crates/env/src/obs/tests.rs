@@ -104,11 +104,18 @@ fn nearest_layout_does_not_depend_on_n() {
         ObsLayout::of(&paper, 8).obs_dim - ObsLayout::of(&paper, 4).obs_dim,
         4 * OTHER_ENTRY + 4
     );
-    // The default layout is the one every existing run used.
+    // Without the give-way flags the default layout is the one every run up to ce3b17b used;
+    // the flags (the default since) add six floats after the last action.
+    let no_flags = EnvConfig {
+        give_way_hint: false,
+        ..EnvConfig::default()
+    };
     assert_eq!(
-        ObsLayout::of(&paper, 4),
+        ObsLayout::of(&no_flags, 4),
         ObsLayout::with_move_hint(4, 8, true)
     );
+    assert_eq!(ObsLayout::of(&paper, 4).obs_dim, 96);
+    assert_eq!(ObsLayout::of(&no_flags, 4).obs_dim, 90);
 }
 
 #[test]
@@ -203,7 +210,15 @@ fn give_way_hint_flags_the_moves_right_of_way_would_mask() {
         right_of_way: true,
         ..EnvConfig::default()
     };
-    let (h, m, plain) = (crowd(&hinted), crowd(&masked), crowd(&EnvConfig::default()));
+    let unflagged = EnvConfig {
+        give_way_hint: false,
+        ..EnvConfig::default()
+    };
+    let masked = EnvConfig {
+        give_way_hint: false,
+        ..masked
+    };
+    let (h, m, plain) = (crowd(&hinted), crowd(&masked), crowd(&unflagged));
     let (lh, lp) = (*h.layout(), *plain.layout());
     assert_eq!((lh.give_way, lh.give_way_len), (lp.last_action + 7, 6));
     assert_eq!(lh.obs_dim, lp.obs_dim + 6);

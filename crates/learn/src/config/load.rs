@@ -19,6 +19,9 @@ pub const RUN_FILE_LEGACY: &[(&[&str], &str)] = &[
     (&["min_updates_per_step"], "0"),
     // Up to 23a846f: re-planning by A*.
     (&["env", "prior", "replan_by"], "\"astar\""),
+    // Before 0ac03c1 the field did not exist (no give-way flags); its default was false up to
+    // ce3b17b, and files written from 0ac03c1 on always name it.
+    (&["env", "give_way_hint"], "false"),
 ];
 
 /// Inserts [`RUN_FILE_LEGACY`]'s values for the keys `doc` lacks.
@@ -35,6 +38,7 @@ fn fill_legacy(doc: &mut toml::Table) {
         .entry("env")
         .or_insert_with(|| Value::Table(Default::default()));
     if let Some(env) = env.as_table_mut() {
+        env.entry("give_way_hint").or_insert(Value::Boolean(false));
         let prior = env
             .entry("prior")
             .or_insert_with(|| Value::Table(Default::default()));

@@ -209,6 +209,7 @@ fn run_files_without_later_fields_get_the_values_they_were_made_with() {
     assert_eq!(old.learn_start_episodes, 64);
     assert_eq!(old.min_updates_per_step, 0.0);
     assert_eq!(old.env.prior.replan_by, pgl_env::ReplanBy::Astar);
+    assert!(!old.env.give_way_hint);
     // A file of today's build keeps its own values, and an experiment file its defaults.
     let now = TrainConfig::default();
     std::fs::write(&p, now.to_toml()).unwrap();
@@ -216,8 +217,10 @@ fn run_files_without_later_fields_get_the_values_they_were_made_with() {
     assert_eq!(back.learn_start_episodes, now.learn_start_episodes);
     assert_eq!(back.min_updates_per_step, now.min_updates_per_step);
     assert_eq!(back.env.prior.replan_by, pgl_env::ReplanBy::Field);
+    assert!(back.env.give_way_hint);
     let exp = TrainConfig::from_toml_str("grid = 20\n", "x").unwrap();
     assert_eq!(exp.env.prior.replan_by, pgl_env::ReplanBy::Field);
+    assert!(exp.env.give_way_hint);
     assert_eq!(exp.learn_start_episodes, 16);
 }
 
