@@ -22,6 +22,12 @@ def test_shapes_dtypes_and_the_same_arrays_every_step():
     np.testing.assert_allclose(v.reward_terms.sum(axis=1), v.reward, rtol=1e-5, atol=1e-5)
     assert set(v.obs_layout()) >= {"pos", "target", "prior", "obs_dim"}
     assert v.obs_layout()["obs_dim"] == v.obs_dim
+    # The default observation holds the six give-way flags after the last action.
+    lay = v.obs_layout()
+    assert (lay["give_way"], lay["give_way_len"]) == (lay["last_action"] + 7, 6)
+    assert lay["prior_move"] == lay["give_way"] + 6 and lay["prior_move_len"] == 6
+    off = pe.VecEnv(2, seed=1, config={"give_way_hint": False}).obs_layout()
+    assert off["give_way_len"] == 0 and off["obs_dim"] == lay["obs_dim"] - 6
 
 
 def test_auto_reset_keeps_the_final_observation():
