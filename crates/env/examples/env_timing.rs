@@ -88,71 +88,111 @@ fn main() {
     );
     const B: usize = 128;
     for size in [20usize, 30, 40] {
-        // Pure stepping: hovering UAVs, no time limit and no pool refresh, so no resets and
-        // no new instances.
-        let cfg = EnvConfig {
-            max_steps: usize::MAX,
-            train_pool_refresh_steps: usize::MAX,
-            train_pool_size: 32,
-            ..EnvConfig::cube(size)
-        };
-        let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
-        let n = env.n_agents();
-        let stay = vec![6u8; B * n];
-        report(
-            &format!("batch step hover {size}^3 (B=128,N=4)"),
-            time(secs, || {
-                env.step(&stay).unwrap();
-            }),
-            Some(((B * n) as f64, "agent-steps")),
-        );
-        // A moving policy with resets and the default pool refresh (one new instance per 400
-        // env steps): follow the UAV's current reference path (the re-planned one) with
-        // probability 0.9, otherwise a random action (episodes end by success or collision).
-        // Timed with and without re-planning after every step off the path.
-        for (off_path, by) in [
-            (true, ReplanBy::Field),
-            (true, ReplanBy::Astar),
-            (false, ReplanBy::Field),
-        ] {
-            let mut cfg = EnvConfig {
+        {
+            // Pure stepping: hovering UAVs, no time limit and no pool refresh, so no resets
+            // and no new instances.
+            let cfg = EnvConfig {
+                max_steps: usize::MAX,
+                train_pool_refresh_steps: usize::MAX,
                 train_pool_size: 32,
                 ..EnvConfig::cube(size)
             };
-            cfg.prior.replan_off_path = off_path;
-            cfg.prior.replan_by = by;
             let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
-            let mut rng = ChaCha8Rng::seed_from_u64(7);
-            let mut actions = vec![6u8; B * n];
-            let mut episodes = 0usize;
-            let t = time(secs, || {
-                for (k, e) in env.envs().iter().enumerate() {
-                    for (i, &p) in e.positions().iter().enumerate() {
-                        let path = e.reference_path(i);
-                        let j = path.iter().position(|&q| q == p);
-                        let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
-                        let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
-                        actions[k * n + i] = if rng.gen_bool(0.9) {
-                            a
-                        } else {
-                            rng.gen_range(0..7)
-                        };
-                    }
-                }
-                env.step(&actions).unwrap();
-                episodes += env.drain_episodes().len();
-            });
-            let tag = match (off_path, by) {
-                (true, ReplanBy::Field) => "re-plan off path (field)",
-                (true, ReplanBy::Astar) => "re-plan off path (A*)",
-                _ => "re-plan lost only (field)",
-            };
+            let n = env.n_agents();
+            let stay = vec![6u8; B * n];
             report(
-                &format!("guided {size}^3, {tag}"),
-                t,
+                &format!("batch step hover {size}^3 (B=128,N=4)"),
+                time(secs, || {
+                    env.step(&stay).unwrap();
+                }),
                 Some(((B * n) as f64, "agent-steps")),
             );
-            println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
+            // Moving policies with resets and the default pool refresh (one new instance per
+            // 400 env steps). "guided": follow the UAV's current reference path (the
+            // re-planned one) with probability 0.9, otherwise a random action (episodes end
+            // by success or collision), with and without re-planning after every step off the
+            // path. "random": uniformly among the available actions, as the Python
+            // benchmark's random walk (python/bench/bench_step.py).
+            for (policy, off_path, by) in [
+                (Policy::Guided, true, ReplanBy::Field),
+                (Policy::Guided, true, ReplanBy::Astar),
+                (Policy::Guided, false, ReplanBy::Field),
+                (Policy::Random, true, ReplanBy::Field),
+            ] {
+                let mut cfg = EnvConfig {
+                    train_pool_size: 32,
+                    ..EnvConfig::cube(size)
+                };
+                cfg.prior.replan_off_path = off_path;
+                cfg.prior.replan_by = by;
+                let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+                let mut rng = ChaCha8Rng::seed_from_u64(7);
+                let mut actions = vec![6u8; B * n];
+                let mut episodes = 0usize;
+                let t = time(secs, || {
+                    match policy {
+                        Policy::Guided => guided_actions(&env, &mut rng, &mut actions),
+                        Policy::Random => random_actions(env.avail(), &mut rng, &mut actions),
+                    }
+                    env.step(&actions).unwrap();
+                    episodes += env.drain_episodes().len();
+                });
+                let tag = match (policy, off_path, by) {
+                    (Policy::Random, ..) => "random valid, re-plan off path (field)",
+                    (_, true, ReplanBy::Field) => "re-plan off path (field)",
+                    (_, true, ReplanBy::Astar) => "re-plan off path (A*)",
+                    _ => "re-plan lost only (field)",
+                };
+                let name = if policy == Policy::Random {
+                    format!("{size}^3, {tag}")
+                } else {
+                    format!("guided {size}^3, {tag}")
+                };
+                report(&name, t, Some(((B * n) as f64, "agent-steps")));
+                println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
+            }
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Policy {
+    Guided,
+    Random,
+}
+
+/// The next node of each UAV's reference path with probability 0.9, else a random action.
+fn guided_actions(env: &BatchEnv, rng: &mut ChaCha8Rng, actions: &mut [u8]) {
+    let n = env.n_agents();
+    for (k, e) in env.envs().iter().enumerate() {
+        for (i, &p) in e.positions().iter().enumerate() {
+            let path = e.reference_path(i);
+            let j = path.iter().position(|&q| q == p);
+            let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
+            let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
+            actions[k * n + i] = if rng.gen_bool(0.9) {
+                a
+            } else {
+                rng.gen_range(0..7)
+            };
+        }
+    }
+}
+
+/// Uniformly among the available actions of each UAV (`avail`: `[B·N, 7]`, 1.0 = available).
+fn random_actions(avail: &[f32], rng: &mut ChaCha8Rng, actions: &mut [u8]) {
+    for (a, m) in actions.iter_mut().zip(avail.chunks_exact(7)) {
+        let count = m.iter().filter(|&&x| x > 0.5).count();
+        let mut r = rng.gen_range(0..count.max(1));
+        *a = 6;
+        for (k, &x) in m.iter().enumerate() {
+            if x > 0.5 {
+                if r == 0 {
+                    *a = k as u8;
+                    break;
+                }
+                r -= 1;
+            }
         }
     }
 }

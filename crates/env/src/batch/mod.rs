@@ -8,20 +8,20 @@
 //! `final_avail` like `obs`/`state`/`avail`.
 //!
 //! Two modes:
-//! - **train** ([`BatchEnv::new_train`]): an environment whose episode ends in a step is reset
-//!   in the same step; `obs`/`state`/`avail` then show the new episode's first observation and
-//!   `final_obs`/`final_state`/`final_avail` hold the last observation of the ended one (valid
-//!   only where `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
-//!   instances of the [`TrainStream`] (disjoint from every suite). Each reset draws a random
-//!   pool slot; every `train_pool_refresh_steps` environment steps (summed over the batch), the
-//!   oldest slot is replaced by a fresh instance. The cost of fresh instances (map, distance
-//!   field, placement, N A* searches) is thus bounded per step, whatever the episode length
-//!   (a random policy collides within a few steps and would otherwise pay for a new map every
-//!   few steps), and a reset itself is only a pointer copy. The price: a slot lives
-//!   `train_pool_size · train_pool_refresh_steps` env steps, and as every slot is equally
-//!   likely to be drawn, each instance serves about `train_pool_refresh_steps` env steps,
-//!   i.e. `train_pool_refresh_steps / mean episode length` episodes. It is the honest fast
-//!   option; smaller values give more diversity.
+//! - **train** ([`BatchEnv::new_train`]): an environment whose episode ends in a step is reset in
+//!   the same step; `obs`/`state`/`avail` then show the new episode's first observation and
+//!   `final_obs`/`final_state`/`final_avail` hold the last observation of the ended one (valid only
+//!   where `terminated || truncated`). Instances come from a cached pool of `train_pool_size`
+//!   instances of the [`crate::world::TrainStream`] (disjoint from every suite; `batch/pool.rs`).
+//!   Each reset draws a random pool slot; every `train_pool_refresh_steps` environment steps
+//!   (summed over the batch), the oldest slot is replaced by a fresh instance. The cost of fresh
+//!   instances (map, distance field, placement, N A* searches) is thus bounded per step, whatever
+//!   the episode length (a random policy collides within a few steps and would otherwise pay for a
+//!   new map every few steps), and a reset itself is only a pointer copy. The price: a slot lives
+//!   `train_pool_size · train_pool_refresh_steps` env steps, and as every slot is equally likely to
+//!   be drawn, each instance serves about `train_pool_refresh_steps` env steps, i.e.
+//!   `train_pool_refresh_steps / mean episode length` episodes. It is the honest fast option;
+//!   smaller values give more diversity.
 //! - **eval** ([`BatchEnv::new_eval`]): one environment per given instance, no auto-reset.
 //!   An ended environment stays done: its flags stay true, its actions are ignored, its reward
 //!   is 0 and its buffers keep the last observation. Trajectories are recorded.
@@ -34,9 +34,6 @@
 
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
 use crate::config::EnvConfig;
 use crate::env::{Env, EpisodeStats};
 use crate::error::EnvError;
@@ -44,53 +41,13 @@ use crate::grid::Action;
 use crate::obs::ObsLayout;
 use crate::reward::N_TERMS;
 use crate::trajectory::EpisodeTrajectory;
-use crate::world::{Instance, TrainStream};
+use crate::world::Instance;
 
-/// The cached pool of training instances (see the module doc).
-#[derive(Clone, Debug)]
-struct TrainPool {
-    stream: TrainStream,
-    slots: Vec<Arc<Instance>>,
-    rng: ChaCha8Rng,
-    /// Environment steps since the last slot replacement.
-    steps: u64,
-    refresh_steps: u64,
-    next_slot: usize,
-}
+mod pool;
+#[cfg(test)]
+mod tests;
 
-impl TrainPool {
-    fn new(cfg: &EnvConfig, seed: u64) -> Result<Self, EnvError> {
-        let mut stream = TrainStream::with_mix(cfg.world.clone(), cfg.train_mix.clone(), seed)?;
-        let slots = (0..cfg.train_pool_size)
-            .map(|_| stream.next_instance().map(Arc::new))
-            .collect::<Result<_, _>>()?;
-        Ok(Self {
-            stream,
-            slots,
-            // A different stream than the instances' (those use the instance seeds).
-            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_F00D_7001),
-            steps: 0,
-            refresh_steps: cfg.train_pool_refresh_steps as u64,
-            next_slot: 0,
-        })
-    }
-
-    /// Counts `n` environment steps; replaces the oldest slot(s) when due.
-    fn tick(&mut self, n: u64) -> Result<(), EnvError> {
-        self.steps += n;
-        while self.steps >= self.refresh_steps {
-            self.steps -= self.refresh_steps;
-            self.slots[self.next_slot] = Arc::new(self.stream.next_instance()?);
-            self.next_slot = (self.next_slot + 1) % self.slots.len();
-        }
-        Ok(())
-    }
-
-    /// The instance for a new episode: a uniformly drawn slot.
-    fn draw(&mut self) -> Arc<Instance> {
-        self.slots[self.rng.gen_range(0..self.slots.len())].clone()
-    }
-}
+use pool::TrainPool;
 
 /// B environments stepped together into flat buffers.
 #[derive(Clone, Debug)]
@@ -372,143 +329,5 @@ impl BatchEnv {
             .enumerate()
             .map(|(k, e)| e.episode_trajectory(k))
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::world::Suite;
-
-    fn small_cfg() -> EnvConfig {
-        let mut cfg = EnvConfig::cube(10);
-        cfg.train_pool_size = 4;
-        cfg.max_steps = 30;
-        cfg
-    }
-
-    #[test]
-    fn shapes_and_auto_reset() {
-        // Unmasked moves: then only arrival restricts `avail`.
-        let cfg = EnvConfig {
-            mask_blocked_moves: false,
-            ..small_cfg()
-        };
-        let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
-        let (n, od, sd) = (b.n_agents(), b.obs_dim(), b.state_dim());
-        assert_eq!((n, od, sd), (4, 96, 53));
-        assert_eq!(b.obs().len(), 3 * n * od);
-        assert_eq!(b.state().len(), 3 * sd);
-        assert_eq!(b.avail().len(), 3 * n * 7);
-        let stay = vec![6u8; 3 * n];
-        let mut ended = 0;
-        for t in 1..=30 {
-            b.step(&stay).unwrap();
-            for k in 0..3 {
-                assert_eq!(
-                    b.truncated()[k],
-                    t == 30,
-                    "only the time limit ends a hovering episode"
-                );
-                assert!(!b.terminated()[k]);
-            }
-            ended += b.drain_episodes().len();
-        }
-        assert_eq!(ended, 3);
-        // After the auto-reset the time feature is back to 0 and final_state holds t = 30.
-        assert_eq!(b.state()[sd - 1], 0.0);
-        assert_eq!(b.final_state()[sd - 1], 1.0);
-        assert_eq!(b.final_avail().len(), 3 * n * 7);
-        assert!(
-            b.final_avail().iter().all(|&a| a == 1.0),
-            "nobody finished, nothing masked"
-        );
-        assert!(b.step(&stay[1..]).is_err());
-    }
-
-    #[test]
-    fn without_auto_reset_an_ended_episode_waits_for_reset() {
-        let cfg = small_cfg();
-        let mut b = BatchEnv::new_train(&cfg, 2, 1).unwrap();
-        b.set_auto_reset(false);
-        assert!(!b.auto_resets());
-        let stay = vec![6u8; 2 * b.n_agents()];
-        for _ in 0..30 {
-            b.step(&stay).unwrap();
-        }
-        assert!(b.truncated().iter().all(|&t| t));
-        let sd = b.state_dim();
-        // Still the ended episode: its last state (t = 30 of 30), and it stays done.
-        assert_eq!(b.state()[sd - 1], 1.0);
-        assert_eq!(b.state(), b.final_state());
-        let before = b.envs()[0].positions().to_vec();
-        b.step(&stay).unwrap();
-        assert!(b.truncated().iter().all(|&t| t));
-        assert_eq!(b.reward(), &[0.0, 0.0]);
-        assert_eq!(b.envs()[0].positions(), &before[..]);
-        assert_eq!(b.drain_episodes().len(), 2, "each episode ended once");
-        b.reset().unwrap();
-        assert!(b.truncated().iter().all(|&t| !t));
-        assert_eq!(b.state()[sd - 1], 0.0);
-    }
-
-    #[test]
-    fn pool_refreshes_by_env_steps() {
-        let cfg = EnvConfig {
-            train_pool_refresh_steps: 10,
-            ..small_cfg()
-        };
-        let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
-        let drawn = |b: &BatchEnv| b.pool.as_ref().unwrap().stream.drawn();
-        assert_eq!(drawn(&b), 4);
-        // Random actions end episodes quickly; the refresh rate does not depend on it.
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for _ in 0..20 {
-            let a: Vec<u8> = (0..12).map(|_| rng.gen_range(0..7)).collect();
-            b.step(&a).unwrap();
-        }
-        assert_eq!(drawn(&b), 4 + 60 / 10);
-    }
-
-    #[test]
-    fn same_seed_same_numbers() {
-        let cfg = small_cfg();
-        let run = |seed| {
-            let mut b = BatchEnv::new_train(&cfg, 2, seed).unwrap();
-            let mut rng = ChaCha8Rng::seed_from_u64(5);
-            let mut acc = Vec::new();
-            for _ in 0..100 {
-                let a: Vec<u8> = (0..8).map(|_| rng.gen_range(0..7)).collect();
-                b.step(&a).unwrap();
-                acc.extend_from_slice(b.reward());
-                acc.push(b.obs().iter().sum());
-            }
-            acc
-        };
-        assert_eq!(run(3), run(3));
-        assert_ne!(run(3), run(4));
-    }
-
-    #[test]
-    fn eval_mode_stays_done_and_records() {
-        let cfg = small_cfg();
-        let suite = Suite::new(10, 2, 2);
-        let mut b = BatchEnv::new_eval(&cfg, suite.instances().unwrap()).unwrap();
-        // Drive UAV 0 of env 0 off the grid: move −x until it leaves.
-        let mut a = vec![6u8; 8];
-        a[0] = 1;
-        let mut steps = 0;
-        while !b.terminated()[0] {
-            b.step(&a).unwrap();
-            steps += 1;
-        }
-        let obs0 = b.obs()[..b.obs_dim()].to_vec();
-        b.step(&a).unwrap();
-        assert!(b.terminated()[0] && b.reward()[0] == 0.0);
-        assert_eq!(&b.obs()[..b.obs_dim()], &obs0[..]);
-        let tr = b.trajectories();
-        assert_eq!(tr[0].outcome, crate::trajectory::Outcome::Collision);
-        assert_eq!(tr[0].paths[0].len(), steps + 1);
-        assert!(!b.all_done());
     }
 }
