@@ -194,12 +194,30 @@ pub struct PathsRequest {
     pub instances: Option<Vec<usize>>,
 }
 
-/// The file name of `path`, for labelling rows.
-fn file_name(path: &Path) -> String {
-    path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
+/// Row labels of `paths`: each file's name, lengthened by its parent folders until every label
+/// is distinct (a sweep's `qmix-20-s1/trajectories.json` and `qmix-20-s2/trajectories.json`);
+/// the same path given twice keeps its whole display.
+fn file_labels(paths: &[&Path]) -> Vec<String> {
+    let parts: Vec<Vec<String>> = paths
+        .iter()
+        .map(|p| {
+            p.components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect()
+        })
+        .collect();
+    let longest = parts.iter().map(Vec::len).max().unwrap_or(1);
+    for k in 1..=longest {
+        let labels: Vec<String> = parts
+            .iter()
+            .map(|c| c[c.len().saturating_sub(k)..].join("/"))
+            .collect();
+        let distinct: std::collections::HashSet<&String> = labels.iter().collect();
+        if distinct.len() == labels.len() {
+            return labels;
+        }
+    }
+    paths.iter().map(|p| p.display().to_string()).collect()
 }
 
 /// The instances a report counts (ascending), checked against the suite's `n` instances.
@@ -297,11 +315,22 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
     let suite = load_suite(&req.suite)?;
     let n = suite.maps.len();
     let counted = counted_instances(req, n)?;
+    let ref_row = req
+        .reference
+        .as_ref()
+        .filter(|rp| !req.trajectories.contains(rp));
+    let labelled: Vec<&Path> = req
+        .trajectories
+        .iter()
+        .chain(ref_row)
+        .map(PathBuf::as_path)
+        .collect();
+    let labels = file_labels(&labelled);
     let mut missing = Vec::new();
     let mut sets = Vec::new();
-    for t in &req.trajectories {
+    for (t, label) in req.trajectories.iter().zip(&labels) {
         let mut set = load_trajectories(t, &suite)?;
-        missing.push((file_name(t), restrict(&mut set, &counted)));
+        missing.push((label.clone(), restrict(&mut set, &counted)));
         sets.push(set);
     }
     let mut reference = req
@@ -312,7 +341,7 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
     if let (Some(r), Some(rp)) = (&mut reference, &req.reference) {
         let lacks = restrict(r, &counted);
         if !req.trajectories.contains(rp) {
-            missing.push((file_name(rp), lacks));
+            missing.push((labels[req.trajectories.len()].clone(), lacks));
         }
     }
     let files: Vec<String> = missing.iter().map(|(f, _)| f.clone()).collect();
@@ -422,4 +451,43 @@ pub fn paths_report(req: &PathsRequest) -> Result<ReportOutput> {
         }
     }
     Ok(o)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_labels;
+    use std::path::Path;
+
+    #[test]
+    fn labels_grow_until_distinct() {
+        let p = |s: &'static str| Path::new(s);
+        // Distinct names stay names.
+        assert_eq!(
+            file_labels(&[p("a/astar.json"), p("b/cbs.json")]),
+            ["astar.json", "cbs.json"]
+        );
+        // A sweep's runs share the name: the run folder tells them apart.
+        assert_eq!(
+            file_labels(&[
+                p("sweep/qmix-20-s1/trajectories.json"),
+                p("sweep/qmix-20-s2/trajectories.json"),
+                p("results/pgl-qmix-20/cbs.json"),
+            ]),
+            [
+                "qmix-20-s1/trajectories.json",
+                "qmix-20-s2/trajectories.json",
+                "pgl-qmix-20/cbs.json"
+            ]
+        );
+        // Paths of different depths.
+        assert_eq!(
+            file_labels(&[p("t.json"), p("x/t.json")]),
+            ["t.json", "x/t.json"]
+        );
+        // The same file twice cannot be told apart: whole paths.
+        assert_eq!(
+            file_labels(&[p("r/t.json"), p("r/t.json")]),
+            ["r/t.json", "r/t.json"]
+        );
+    }
 }
