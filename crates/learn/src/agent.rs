@@ -56,6 +56,8 @@ pub struct AgentCache {
     lstm: LstmCache,
     gru: GruCache,
     post: FfCache,
+    /// Scratch of [`AgentNet::infer_seq`]'s LSTM.
+    infer: Vec<f32>,
 }
 
 /// Outputs of a sequence forward.
@@ -226,6 +228,37 @@ impl AgentNet {
             q: cache.post.out.clone(),
             hidden,
         })
+    }
+
+    /// Inference over `T` steps of `M` rows from a zero state, for passes without a backward
+    /// (the target network of a TD update): the outputs of [`AgentNet::forward_seq`] bit for
+    /// bit, but an LSTM keeps none of its activations ([`Lstm::infer_seq`]) and the
+    /// feedforward layers none of theirs. `cache` lends its buffers and is not valid for
+    /// [`AgentNet::backward_seq`] afterwards.
+    pub fn infer_seq(
+        &self,
+        ps: &ParamStore,
+        t: usize,
+        m: usize,
+        obs: &[f32],
+        cache: &mut AgentCache,
+    ) -> Result<AgentOut, LearnError> {
+        let rows = t * m;
+        let x = self.pre.infer(ps, rows, obs)?;
+        let hidden = match &self.rec {
+            Rec::None => x,
+            Rec::Lstm(l) => {
+                let mut h = vec![0.0; rows * self.hidden_dim];
+                l.infer_seq(ps, t, m, &x, &mut h, &mut cache.infer)?;
+                h
+            }
+            Rec::Gru(g) => {
+                g.forward_seq(ps, t, m, &x, None, None, &mut cache.gru)?;
+                cache.gru.h().to_vec()
+            }
+        };
+        let q = self.post.infer(ps, rows, &hidden)?;
+        Ok(AgentOut { q, hidden })
     }
 
     /// Backward of the last [`AgentNet::forward_seq`] with `dq [T, M, 7]` and, when the mixer

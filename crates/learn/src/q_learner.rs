@@ -252,7 +252,7 @@ impl QLearner {
             self.online
                 .agent
                 .forward_seq(&self.params, t1, m, &batch.obs, &mut self.cache)?;
-        let tout = self.target_net.agent.forward_seq(
+        let tout = self.target_net.agent.infer_seq(
             &self.target,
             t1,
             m,

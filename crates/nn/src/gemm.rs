@@ -348,6 +348,28 @@ pub fn sgemm_packed(
     mm_sgemm(m, k, n, alpha, a, ta, &b.data, Trans::No, beta, c);
 }
 
+/// `C[m, n] = alpha · A[m, k] · Wᵀ + beta · C` for a row-major weight `W [n, k]` that is also
+/// given packed as `w_t` (`op(B) = Wᵀ`): the kernel [`sgemm`] would use for this product,
+/// whatever `m`. For `n < 16` that is [`sgemm`]'s narrow-output path on `W` itself; otherwise
+/// [`sgemm_packed`]. Recurrent layers project one step's rows at a time with it and get the
+/// bits of one product over all steps.
+pub fn sgemm_abt_packed(
+    m: usize,
+    alpha: f32,
+    a: &[f32],
+    w: &[f32],
+    w_t: &PackedB,
+    beta: f32,
+    c: &mut [f32],
+) {
+    let (k, n) = (w_t.k, w_t.n);
+    if n < 16 {
+        sgemm(m, k, n, alpha, a, Trans::No, w, Trans::Yes, beta, c);
+    } else {
+        sgemm_packed(m, alpha, a, Trans::No, w_t, beta, c);
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx {
     //! Safe-ish drivers around the AVX-512 kernels: blocking over depth and rows, thread split.

@@ -8,15 +8,16 @@
 //! n = tanh(x·W_inᵀ + b_in + r ⊙ (h·W_hnᵀ + b_hn)),   h' = (1 − z) ⊙ n + z ⊙ h
 //! ```
 //!
-//! As for the LSTM, the input projection of all steps is one GEMM, only `[B, H] × [H, 3H]` runs
-//! per step, weight gradients are two GEMMs over all steps, and a `state_mask [T, B]` multiplies
-//! the state entering each step. [`Gru::step`] is the inference path.
+//! As for the LSTM ([`crate::lstm`]), each step runs its input projection `[B, in] × [in, 3H]`,
+//! the recurrent product `[B, H] × [H, 3H]` and the gate kernel on cache-resident blocks, each
+//! backward step its `dx_t`, the weight gradients are two GEMMs over all steps, and a
+//! `state_mask [T, B]` multiplies the state entering each step. [`Gru::step`] is the inference path.
 
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_len, NnError, Result};
 use crate::gates::{gru_pointwise, gru_pointwise_backward};
-use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
+use crate::gemm::{sgemm_abt_packed, sgemm_packed, PackedB, Trans};
 use crate::lstm::{accumulate_cell_grads, apply_row_mask, grow, with_step_packs};
 use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
@@ -57,9 +58,12 @@ pub struct GruCache {
     dh_gates: Vec<f32>,
     /// `[B, H]`: gradient into the previous state.
     dh_next: Vec<f32>,
-    /// `W_hhᵀ` and `W_hh` packed for the per-step products of forward and backward.
+    /// `W_ihᵀ`, `W_hhᵀ`, `W_hh` and `W_ih` packed for the per-step products of forward and
+    /// backward.
+    w_ih_t: PackedB,
     w_hh_t: PackedB,
     w_hh: PackedB,
+    w_ih: PackedB,
 }
 
 impl GruCache {
@@ -97,34 +101,23 @@ impl Gru {
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn projection(
+    /// Overwrites the `[rows, 3H]` buffer `out` with `x·W_ihᵀ + b_ih` for `rows` rows of
+    /// `x [rows, in]`, `w_ih_t` being `W_ihᵀ` packed; each output row is the same sum whatever
+    /// `rows`, so one step's rows at a time give the bits of one product over all steps.
+    fn project_input(
         &self,
         ps: &ParamStore,
-        w: ParamId,
-        bias: ParamId,
-        n: usize,
-        k: usize,
+        rows: usize,
         x: &[f32],
+        w_ih_t: &PackedB,
         out: &mut [f32],
     ) {
         let g = 3 * self.hidden;
-        let b = ps.value(bias);
-        for row in out[..n * g].chunks_exact_mut(g) {
+        let b = ps.value(self.bias_ih);
+        for row in out[..rows * g].chunks_exact_mut(g) {
             row.copy_from_slice(b);
         }
-        sgemm(
-            n,
-            k,
-            g,
-            1.0,
-            x,
-            Trans::No,
-            ps.value(w),
-            Trans::Yes,
-            1.0,
-            out,
-        );
+        sgemm_abt_packed(rows, 1.0, x, ps.value(self.weight_ih), w_ih_t, 1.0, out);
     }
 
     /// Training forward over a sequence: `x [T, B, in]`, optional `h_0 [B, H]`, optional
@@ -161,20 +154,16 @@ impl Gru {
         grow(&mut cache.hproj, n * g);
         grow(&mut cache.h_prev, n * h);
         grow(&mut cache.h, n * h);
-        self.projection(
-            ps,
-            self.weight_ih,
-            self.bias_ih,
-            n,
-            self.input,
-            x,
-            &mut cache.gates,
-        );
-        // W_hhᵀ is packed once for all T steps.
+        // W_ihᵀ and W_hhᵀ are packed once for all T steps; each step projects its own input
+        // rows, so a step's gates stay in cache from the products to the gate kernel.
+        cache
+            .w_ih_t
+            .pack(self.input, g, ps.value(self.weight_ih), Trans::Yes);
         cache
             .w_hh_t
             .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
-        let (packed, b_hh) = (&cache.w_hh_t, ps.value(self.bias_hh));
+        let (packed_ih, packed, b_hh) = (&cache.w_ih_t, &cache.w_hh_t, ps.value(self.bias_hh));
+        let din = self.input;
         let (gates, hproj, hp_all, h_all) = (
             Shared::new(&mut cache.gates),
             Shared::new(&mut cache.hproj),
@@ -205,6 +194,8 @@ impl Gru {
                 if let Some(m) = state_mask {
                     apply_row_mask(&m[t * batch + b0..t * batch + b1], h, hp);
                 }
+                let xr = &x[(t * batch + b0) * din..(t * batch + b1) * din];
+                self.project_input(ps, nb, xr, packed_ih, gt);
                 for row in hpj.chunks_exact_mut(g) {
                     row.copy_from_slice(b_hh);
                 }
@@ -243,9 +234,20 @@ impl Gru {
         grow(&mut cache.dh_next, bh);
         cache.dh_next[..bh].fill(0.0);
         let need_dh0 = dh0.is_some();
-        // W_hh is packed once for all T steps (dL/dh_{t-1} gets dh_gates_t · W_hh).
+        if let Some(dx) = dx.as_deref() {
+            check_len("Gru::backward_seq dx", n * self.input, dx.len())?;
+        }
+        // W_hh and W_ih are packed once for all T steps (dL/dh_{t-1} gets dh_gates_t · W_hh,
+        // and dL/dx_t = dx_gates_t · W_ih is computed while dx_gates_t is still in cache).
         cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
-        let packed = &cache.w_hh;
+        if dx.is_some() {
+            cache
+                .w_ih
+                .pack(g, self.input, ps.value(self.weight_ih), Trans::No);
+        }
+        let (packed, packed_ih) = (&cache.w_hh, &cache.w_ih);
+        let din = self.input;
+        let dx_all = dx.map(Shared::new);
         let (gates, hproj, h_prev) = (&cache.gates, &cache.hproj, &cache.h_prev);
         let (dxg_all, dhg_all, dhn_all) = (
             Shared::new(&mut cache.dx_gates),
@@ -271,6 +273,11 @@ impl Gru {
                     dxg,
                     dhg,
                 );
+                if let Some(dxs) = &dx_all {
+                    // SAFETY: as above (rows b0..b1 of step t).
+                    let dxr = unsafe { dxs.slice((t * batch + b0) * din, nb * din) };
+                    sgemm_packed(nb, 1.0, dxg, Trans::No, packed_ih, 0.0, dxr);
+                }
                 // dhn holds the direct path z ⊙ dh; add the path through W_hh.
                 if t > 0 || need_dh0 {
                     sgemm_packed(nb, 1.0, dhg, Trans::No, packed, 1.0, dhn);
@@ -285,22 +292,6 @@ impl Gru {
             dh0.copy_from_slice(&cache.dh_next[..bh]);
         }
         let (dxg, dhg) = (&cache.dx_gates[..n * g], &cache.dh_gates[..n * g]);
-        if let Some(dx) = dx {
-            check_len("Gru::backward_seq dx", n * self.input, dx.len())?;
-            let w_ih = ps.value(self.weight_ih);
-            sgemm(
-                n,
-                g,
-                self.input,
-                1.0,
-                dxg,
-                Trans::No,
-                w_ih,
-                Trans::No,
-                0.0,
-                dx,
-            );
-        }
         let ids = [self.weight_ih, self.weight_hh, self.bias_ih, self.bias_hh];
         let h_prev = &cache.h_prev[..n * h];
         accumulate_cell_grads(ps, ids, g, self.input, h, dxg, dhg, x, h_prev);

@@ -28,6 +28,7 @@ pub mod kernels;
 pub mod layernorm;
 pub mod linear;
 pub mod lstm;
+mod lstm_infer;
 pub mod optim;
 mod par;
 pub mod params;

@@ -8,20 +8,24 @@
 //! c_t = f ⊙ c_{t-1} + i ⊙ g,   h_t = o ⊙ tanh(c_t)
 //! ```
 //!
-//! Speed: the input projection of all T steps is one GEMM `[T·B, in] × [in, 4H]`; only the
-//! recurrent product `[B, H] × [H, 4H]` (with `W_hh` packed once per sequence) runs per step,
-//! followed by one fused AVX-512 gate kernel, and the T-step loop runs on blocks of batch rows in
-//! parallel; backward batches `dW_ih`, `dW_hh` and `dx` over all steps. A `state_mask [T, B]`
-//! multiplies the state entering each step (0 resets an episode that ended, 1 carries), which also
-//! cuts the gradient there; a given initial state plus no initial-state gradient is truncated
-//! BPTT. [`Lstm::step`] is the inference path that carries `(h, c)` for acting (no buffer
-//! allocation after the first call).
+//! Speed: the weights are packed once per sequence. Each forward step runs the input
+//! projection `[B, in] × [in, 4H]` and the recurrent product `[B, H] × [H, 4H]` into one
+//! `[B, 4H]` gate block and the fused gate kernel while that block is still in cache; each
+//! backward step computes its gate gradients, `dx_t` and `dh_{t-1}` the same way; the T-step
+//! loops run on blocks of batch rows in parallel. Only the weight gradients `dW_ih`, `dW_hh` are
+//! batched over all steps (one k-ordered sum over T·B rows each). Every output row is the same
+//! sum however the rows are grouped, so none of this changes a bit (tests/infer_seq.rs,
+//! tests/determinism.rs). A `state_mask [T, B]` multiplies the state entering each step (0
+//! resets an episode that ended, 1 carries), which also cuts the gradient there; a given initial
+//! state plus no initial-state gradient is truncated BPTT. [`Lstm::step`] and
+//! [`Lstm::infer_seq`] (crate::lstm_infer) are the inference paths, which keep nothing for a
+//! backward pass.
 
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{check_len, NnError, Result};
 use crate::gates::{lstm_pointwise, lstm_pointwise_backward};
-use crate::gemm::{sgemm, sgemm_packed, PackedB, Trans};
+use crate::gemm::{sgemm, sgemm_abt_packed, sgemm_packed, PackedB, Trans};
 use crate::linear::add_column_sums;
 use crate::par::{for_row_blocks, Shared};
 use crate::params::{Init, ParamId, ParamStore};
@@ -67,9 +71,12 @@ pub struct LstmCache {
     /// `[B, H]` ×2: gradients flowing into the previous step's state.
     dh_next: Vec<f32>,
     dc_next: Vec<f32>,
-    /// `W_hhᵀ` and `W_hh` packed for the per-step products of forward and backward.
+    /// `W_ihᵀ`, `W_hhᵀ`, `W_hh` and `W_ih` packed for the per-step products of forward and
+    /// backward.
+    w_ih_t: PackedB,
     w_hh_t: PackedB,
     w_hh: PackedB,
+    w_ih: PackedB,
 }
 
 impl LstmCache {
@@ -166,17 +173,27 @@ impl Lstm {
         })
     }
 
-    /// Fills `out [n, 4H]` with `x·W_ihᵀ + b_ih + b_hh` for `n` rows of `x [n, in]`.
-    fn input_projection(&self, ps: &ParamStore, n: usize, x: &[f32], out: &mut [f32]) {
+    /// Overwrites the `[rows, 4H]` gate buffer `out` with `x·W_ihᵀ + b_ih + b_hh` for `rows`
+    /// rows of `x [rows, in]`, `w_ih_t` being `W_ihᵀ` packed: the first part of every step of
+    /// [`Lstm::forward_seq`], [`Lstm::infer_seq`] and [`Lstm::step`]. Each output row is the
+    /// same sum whatever `rows`, so projecting one step's rows at a time gives the bits of one
+    /// product over all steps.
+    pub(crate) fn project_input(
+        &self,
+        ps: &ParamStore,
+        rows: usize,
+        x: &[f32],
+        w_ih_t: &PackedB,
+        out: &mut [f32],
+    ) {
         let g = 4 * self.hidden;
         let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
-        for row in out[..n * g].chunks_exact_mut(g) {
+        for row in out[..rows * g].chunks_exact_mut(g) {
             for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
                 *o = a + b;
             }
         }
-        let w = ps.value(self.weight_ih);
-        sgemm(n, self.input, g, 1.0, x, Trans::No, w, Trans::Yes, 1.0, out);
+        sgemm_abt_packed(rows, 1.0, x, ps.value(self.weight_ih), w_ih_t, 1.0, out);
     }
 
     /// Training forward over a sequence.
@@ -226,12 +243,15 @@ impl Lstm {
         ] {
             grow(v, tbh);
         }
-        self.input_projection(ps, t_len * batch, x, &mut cache.gates);
-        // W_hhᵀ is packed once for all T steps.
+        // W_ihᵀ and W_hhᵀ are packed once for all T steps; each step projects its own input
+        // rows, so a step's gates stay in cache from the products to the gate kernel.
+        cache
+            .w_ih_t
+            .pack(self.input, g, ps.value(self.weight_ih), Trans::Yes);
         cache
             .w_hh_t
             .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
-        let packed = &cache.w_hh_t;
+        let (packed_ih, packed) = (&cache.w_ih_t, &cache.w_hh_t);
         let (gates, hp_all, cp_all) = (
             Shared::new(&mut cache.gates),
             Shared::new(&mut cache.h_prev),
@@ -282,6 +302,8 @@ impl Lstm {
                         h_all.slice(s, rh),
                     )
                 };
+                let xr = &x[(t * batch + b0) * self.input..(t * batch + b1) * self.input];
+                self.project_input(ps, nb, xr, packed_ih, gt);
                 if !(t == 0 && init.is_none()) {
                     sgemm_packed(nb, 1.0, hp, Trans::No, packed, 1.0, gt);
                 }
@@ -326,9 +348,20 @@ impl Lstm {
         cache.dh_next[..bh].fill(0.0);
         cache.dc_next[..bh].fill(0.0);
         let need_dinit = dinit.is_some();
-        // W_hh is packed once for all T steps (dL/dh_{t-1} = dgates_t · W_hh).
+        if let Some(dx) = dx.as_deref() {
+            check_len("Lstm::backward_seq dx", n * self.input, dx.len())?;
+        }
+        // W_hh and W_ih are packed once for all T steps (dL/dh_{t-1} = dgates_t · W_hh and
+        // dL/dx_t = dgates_t · W_ih, the latter computed while dgates_t is still in cache).
         cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
-        let packed = &cache.w_hh;
+        if dx.is_some() {
+            cache
+                .w_ih
+                .pack(g, self.input, ps.value(self.weight_ih), Trans::No);
+        }
+        let (packed, packed_ih) = (&cache.w_hh, &cache.w_ih);
+        let din = self.input;
+        let dx_all = dx.map(Shared::new);
         let (gates, c_prev, tanh_c) = (&cache.gates, &cache.c_prev, &cache.tanh_c);
         let (dgates_all, dhn_all, dcn_all) = (
             Shared::new(&mut cache.dgates),
@@ -354,6 +387,11 @@ impl Lstm {
                     dcn,
                     dg,
                 );
+                if let Some(dxs) = &dx_all {
+                    // SAFETY: as above (rows b0..b1 of step t).
+                    let dxr = unsafe { dxs.slice((t * batch + b0) * din, nb * din) };
+                    sgemm_packed(nb, 1.0, dg, Trans::No, packed_ih, 0.0, dxr);
+                }
                 // dcn now holds dL/dc_{t-1} (before the mask); dh_{t-1} comes from W_hh.
                 if t > 0 || need_dinit {
                     sgemm_packed(nb, 1.0, dg, Trans::No, packed, 0.0, dhn);
@@ -371,84 +409,9 @@ impl Lstm {
             dc0.copy_from_slice(&cache.dc_next[..bh]);
         }
         let dgates = &cache.dgates[..n * g];
-        if let Some(dx) = dx {
-            check_len("Lstm::backward_seq dx", n * self.input, dx.len())?;
-            let w_ih = ps.value(self.weight_ih);
-            sgemm(
-                n,
-                g,
-                self.input,
-                1.0,
-                dgates,
-                Trans::No,
-                w_ih,
-                Trans::No,
-                0.0,
-                dx,
-            );
-        }
         let ids = [self.weight_ih, self.weight_hh, self.bias_ih, self.bias_hh];
         let h_prev = &cache.h_prev[..n * h];
         accumulate_cell_grads(ps, ids, g, self.input, h, dgates, dgates, x, h_prev);
-        Ok(())
-    }
-
-    /// Inference step for acting: `(h, c) ← LSTM(x, (h, c))` for `x [B, in]`, `h, c [B, H]`,
-    /// in place. `scratch` is grown once to `[B, 5H]` and reused. The weights are packed once per
-    /// call (into thread-local buffers, reused) and the rows are split over threads with one
-    /// spawn per call, each thread running both products and the gate kernel for its rows.
-    pub fn step(
-        &self,
-        ps: &ParamStore,
-        batch: usize,
-        x: &[f32],
-        h: &mut [f32],
-        c: &mut [f32],
-        scratch: &mut Vec<f32>,
-    ) -> Result<()> {
-        let (hs, g, din) = (self.hidden, 4 * self.hidden, self.input);
-        check_len("Lstm::step x", batch * din, x.len())?;
-        check_len("Lstm::step h", batch * hs, h.len())?;
-        check_len("Lstm::step c", batch * hs, c.len())?;
-        grow(scratch, batch * (g + hs));
-        let (gates, tanh_c) = scratch.split_at_mut(batch * g);
-        let (bi, bh) = (ps.value(self.bias_ih), ps.value(self.bias_hh));
-        with_step_packs(
-            ps,
-            [self.weight_ih, self.weight_hh],
-            din,
-            hs,
-            g,
-            |p_ih, p_hh| {
-                let (gs, tcs, hsh, csh) = (
-                    Shared::new(gates),
-                    Shared::new(tanh_c),
-                    Shared::new(h),
-                    Shared::new(c),
-                );
-                for_row_blocks(batch, 64, |b0, b1| {
-                    let nb = b1 - b0;
-                    // SAFETY: rows b0..b1 only; the blocks of different threads are disjoint.
-                    let (gt, tc, hr, cr) = unsafe {
-                        (
-                            gs.slice(b0 * g, nb * g),
-                            tcs.slice(b0 * hs, nb * hs),
-                            hsh.slice(b0 * hs, nb * hs),
-                            csh.slice(b0 * hs, nb * hs),
-                        )
-                    };
-                    for row in gt.chunks_exact_mut(g) {
-                        for ((o, a), b) in row.iter_mut().zip(bi).zip(bh) {
-                            *o = a + b;
-                        }
-                    }
-                    let xr = &x[b0 * din..b1 * din];
-                    sgemm_packed(nb, 1.0, xr, Trans::No, p_ih, 1.0, gt);
-                    sgemm_packed(nb, 1.0, hr, Trans::No, p_hh, 1.0, gt);
-                    lstm_pointwise(hs, gt, cr, tc, hr);
-                });
-            },
-        );
         Ok(())
     }
 }

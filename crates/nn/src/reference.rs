@@ -174,6 +174,11 @@ struct PassBuffers {
     bias: Vec<f32>,
     /// `[T, B]` Q_tot.
     qtot: Vec<f32>,
+    /// Target pass (no backward): `[T, B·N, H]` agent and `[T, B, H]` mixer outputs and the
+    /// scratch of [`Lstm::infer_seq`].
+    h_agent: Vec<f32>,
+    h_mix: Vec<f32>,
+    infer_scratch: Vec<f32>,
 }
 
 /// Buffers of the whole update, grown once and reused.
@@ -256,9 +261,18 @@ impl ReferenceNet {
         // Agents: all timesteps of fc1 and the Q head are single GEMMs over T·B·N rows.
         self.fc1.forward(ps, rows, &obs[..rows * od], &mut pb.a1)?;
         Activation::Relu.forward_inplace(&mut pb.a1);
-        self.cell
-            .forward_seq(ps, t, bn, &pb.a1, None, None, &mut pb.agent)?; // h: [T, B·N, H]
-        self.q.forward(ps, rows, pb.agent.h(), &mut pb.qs)?; // [T, B·N, A]
+        // The target pass (no actions) keeps nothing for a backward pass.
+        let train = actions.is_some();
+        if train {
+            self.cell
+                .forward_seq(ps, t, bn, &pb.a1, None, None, &mut pb.agent)?;
+        } else {
+            grow(&mut pb.h_agent, rows * h);
+            self.cell
+                .infer_seq(ps, t, bn, &pb.a1, &mut pb.h_agent, &mut pb.infer_scratch)?;
+        }
+        let ha = if train { pb.agent.h() } else { &pb.h_agent }; // [T, B·N, H]
+        self.q.forward(ps, rows, ha, &mut pb.qs)?; // [T, B·N, A]
         match actions {
             Some(act) => gather(&pb.qs, na, act, &mut pb.qsel)?,
             None => {
@@ -267,9 +281,15 @@ impl ReferenceNet {
             }
         }
         // Mixer: [T, B·N, H] is [T, B, N·H] because the agents of an episode are contiguous.
-        self.mix_cell
-            .forward_seq(ps, t, b, pb.agent.h(), None, None, &mut pb.mixer)?; // [T, B, H]
-        let hm = pb.mixer.h();
+        if train {
+            self.mix_cell
+                .forward_seq(ps, t, b, pb.agent.h(), None, None, &mut pb.mixer)?;
+        } else {
+            grow(&mut pb.h_mix, t * b * h);
+            self.mix_cell
+                .infer_seq(ps, t, b, &pb.h_agent, &mut pb.h_mix, &mut pb.infer_scratch)?;
+        }
+        let hm = if train { pb.mixer.h() } else { &pb.h_mix }; // [T, B, H]
         self.mix_w.forward(ps, t * b, hm, &mut pb.wpre)?; // [T, B, N]
         self.mix_b.forward(ps, t * b, hm, &mut pb.bias)?; // [T, B]
         for i in 0..t * b {

@@ -19,8 +19,9 @@ pub struct LstmMixer {
     /// Activations of the last kept forward (the hidden input, its LSTM cache and the head's).
     kept: Option<(Vec<f32>, HeadCache)>,
     cache: LstmCache,
-    /// Cache for forwards that are not kept (target network), so they do not clobber `cache`.
-    scratch: LstmCache,
+    /// Scratch of the forwards that are not kept (target network), which run
+    /// [`Lstm::infer_seq`] (same outputs, nothing kept for a backward pass).
+    scratch: Vec<f32>,
 }
 
 impl LstmMixer {
@@ -37,7 +38,7 @@ impl LstmMixer {
             head: MonotoneHead::new(ps, w.mix_hidden, dims.n_agents, rng)?,
             kept: None,
             cache: LstmCache::default(),
-            scratch: LstmCache::default(),
+            scratch: Vec::new(),
         })
     }
 }
@@ -60,14 +61,16 @@ impl Mixer for LstmMixer {
                 x.hidden.len()
             )));
         }
-        let cache = if keep {
-            &mut self.cache
+        let z = if keep {
+            self.lstm
+                .forward_seq(ps, x.t, x.b, x.hidden, None, None, &mut self.cache)?;
+            self.cache.h().to_vec() // [T, B, Z]
         } else {
-            &mut self.scratch
+            let mut z = vec![0.0; rows * self.lstm.hidden];
+            self.lstm
+                .infer_seq(ps, x.t, x.b, x.hidden, &mut z, &mut self.scratch)?;
+            z
         };
-        self.lstm
-            .forward_seq(ps, x.t, x.b, x.hidden, None, None, cache)?;
-        let z = cache.h().to_vec(); // [T, B, Z]
         let (out, hc) = self.head.forward(ps, rows, z, x.q)?;
         self.kept = if keep {
             Some((x.hidden.to_vec(), hc))
