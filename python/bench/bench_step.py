@@ -5,11 +5,13 @@
   B  pglqmix_env.VecEnv with B = 128 (20³, 4 UAVs), auto-reset
   C  POGEMA (pogema_v0, 20 × 20, 4 agents), one env
   D  (context) B with the prior's re-planning off (prior.replan_off_path and replan_when_lost
-     false): what the A* re-plans of a random walk cost
+     false): what the re-plans of a random walk cost
+  E  (context) B with the training pool's fresh instances made inline in the stepping thread
+     (PGL_ENV_PREFETCH=0) instead of ahead on worker threads (the default on 2+ CPUs)
 
 Every loop includes drawing its random actions (A, B, D: uniformly among the available
 actions, from the action mask; C: uniformly among POGEMA's 5 actions) and resetting ended
-episodes. The measurements run interleaved, A B C D A B C D ..., each for about
+episodes. The measurements run interleaved, A B C D E A B C D E ..., each for about
 `--seconds` per turn, and the medians over `--rounds` turns are reported, both in wall time and
 in process CPU time (the machine is shared: CPU time is the less distorted of the two).
 
@@ -53,10 +55,20 @@ def parallel_loop(seed: int):
     return run
 
 
-def vec_loop(seed: int, config=None):
+def vec_loop(seed: int, config=None, prefetch: str | None = None):
     import pglqmix_env as pe
 
-    env = pe.VecEnv(128, grid=20, n_uavs=4, seed=seed, config=config)
+    # The pool's worker threads are read from the environment when the VecEnv is made.
+    saved = os.environ.get("PGL_ENV_PREFETCH")
+    if prefetch is not None:
+        os.environ["PGL_ENV_PREFETCH"] = prefetch
+    try:
+        env = pe.VecEnv(128, grid=20, n_uavs=4, seed=seed, config=config)
+    finally:
+        if saved is None:
+            os.environ.pop("PGL_ENV_PREFETCH", None)
+        else:
+            os.environ["PGL_ENV_PREFETCH"] = saved
     rng = np.random.default_rng(seed)
     per_step = env.num_envs * env.n_agents
 
@@ -117,7 +129,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--seconds", type=float, default=1.5, help="target wall time of one turn")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--no-context", action="store_true", help="skip D")
+    ap.add_argument("--no-context", action="store_true", help="skip D and E")
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args()
     if args.rounds < 1 or args.seconds <= 0:
@@ -131,6 +143,7 @@ def main() -> None:
     if not args.no_context:
         off = {"prior": {"replan_off_path": False, "replan_when_lost": False}}
         loops["D VecEnv B=128, no re-planning"] = vec_loop(args.seed, off)
+        loops["E VecEnv B=128, pool inline"] = vec_loop(args.seed, prefetch="0")
     load_before = os.getloadavg()
     steps = {name: calibrate(run, args.seconds) for name, run in loops.items()}
     wall = {name: [] for name in loops}

@@ -190,6 +190,29 @@ fn a_run_without_checkpoint_restarts_and_a_failed_start_leaves_nothing() {
     );
 }
 
+/// A bad `PGL_ENV_PREFETCH` (the pool's worker threads) fails at once, naming the variable and
+/// its value, and leaves no run directory; `0` (inline) runs.
+#[test]
+fn a_bad_prefetch_variable_fails_fast_and_leaves_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    std::fs::write(dir.join("tiny.toml"), TINY).unwrap();
+    let train = |out: &str, value: &str| {
+        Command::new(env!("CARGO_BIN_EXE_pglqmix"))
+            .args(["train", "--config", "tiny.toml", "--out", out, "--quiet"])
+            .current_dir(dir)
+            .env("PGL_ENV_PREFETCH", value)
+            .output()
+            .expect("the pglqmix binary runs")
+    };
+    let o = train("bad", "two");
+    assert_error(&o, &["PGL_ENV_PREFETCH", "\"two\"", "whole number"]);
+    assert!(!dir.join("bad").exists(), "a failed start must leave nothing");
+    let o = train("inline", "0");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(metrics_steps(&dir.join("inline")), [16, 32, 48, 64]);
+}
+
 /// Item 8: 500 UAVs on 20³ fail at once with the memory estimate.
 #[test]
 fn an_impossible_config_fails_fast_with_the_estimate() {

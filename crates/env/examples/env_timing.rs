@@ -5,7 +5,10 @@
 //! operation. CPU time is what the operation costs on a core it has to itself (up to cache
 //! contention with the neighbours).
 //!
-//! Run: `cargo run --release -p pgl-env --example env_timing`
+//! Run: `cargo run --release -p pgl-env --example env_timing [FILTER]`: only the lines whose
+//! name contains FILTER when given (e.g. `guided 40`). The training pool's fresh instances are
+//! made on `PGL_ENV_PREFETCH` worker threads (default 2 on two or more CPUs; 0 makes them
+//! inline); CPU time counts every thread of the process.
 
 use std::time::Instant;
 
@@ -59,9 +62,14 @@ fn report(name: &str, (wall, cpu): (f64, Option<f64>), per: Option<(f64, &str)>)
 
 fn main() {
     let secs = 2.0;
+    let filter = std::env::args().nth(1).unwrap_or_default();
+    let wants = |name: &str| name.contains(filter.as_str());
     for size in [20usize, 30, 40] {
         let world = WorldConfig::cube(size);
         let mut seed = 0u64;
+        if !wants(&format!("make_instance {size}^3")) {
+            continue;
+        }
         report(
             &format!("make_instance {size}^3"),
             time(secs, || {
@@ -72,23 +80,27 @@ fn main() {
         );
     }
     let inst = make_instance(&WorldConfig::cube(40), 1).unwrap();
-    report(
-        "distance_field 40^3",
-        time(secs, || {
-            std::hint::black_box(DistanceField::new(&inst.grid));
-        }),
-        None,
-    );
-    report(
-        "target_fields 40^3 (4 BFS)",
-        time(secs, || {
-            std::hint::black_box(pgl_env::world::target_fields(&inst.grid, &inst.scenario));
-        }),
-        None,
-    );
+    if wants("distance_field 40^3") {
+        report(
+            "distance_field 40^3",
+            time(secs, || {
+                std::hint::black_box(DistanceField::new(&inst.grid));
+            }),
+            None,
+        );
+    }
+    if wants("target_fields 40^3 (4 BFS)") {
+        report(
+            "target_fields 40^3 (4 BFS)",
+            time(secs, || {
+                std::hint::black_box(pgl_env::world::target_fields(&inst.grid, &inst.scenario));
+            }),
+            None,
+        );
+    }
     const B: usize = 128;
     for size in [20usize, 30, 40] {
-        {
+        if wants(&format!("batch step hover {size}^3 (B=128,N=4)")) {
             // Pure stepping: hovering UAVs, no time limit and no pool refresh, so no resets
             // and no new instances.
             let cfg = EnvConfig {
@@ -107,6 +119,8 @@ fn main() {
                 }),
                 Some(((B * n) as f64, "agent-steps")),
             );
+        }
+        {
             // Moving policies with resets and the default pool refresh (one new instance per
             // 400 env steps). "guided": follow the UAV's current reference path (the
             // re-planned one) with probability 0.9, otherwise a random action (episodes end
@@ -119,24 +133,6 @@ fn main() {
                 (Policy::Guided, false, ReplanBy::Field),
                 (Policy::Random, true, ReplanBy::Field),
             ] {
-                let mut cfg = EnvConfig {
-                    train_pool_size: 32,
-                    ..EnvConfig::cube(size)
-                };
-                cfg.prior.replan_off_path = off_path;
-                cfg.prior.replan_by = by;
-                let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
-                let mut rng = ChaCha8Rng::seed_from_u64(7);
-                let mut actions = vec![6u8; B * n];
-                let mut episodes = 0usize;
-                let t = time(secs, || {
-                    match policy {
-                        Policy::Guided => guided_actions(&env, &mut rng, &mut actions),
-                        Policy::Random => random_actions(env.avail(), &mut rng, &mut actions),
-                    }
-                    env.step(&actions).unwrap();
-                    episodes += env.drain_episodes().len();
-                });
                 let tag = match (policy, off_path, by) {
                     (Policy::Random, ..) => "random valid, re-plan off path (field)",
                     (_, true, ReplanBy::Field) => "re-plan off path (field)",
@@ -148,6 +144,28 @@ fn main() {
                 } else {
                     format!("guided {size}^3, {tag}")
                 };
+                if !wants(&name) {
+                    continue;
+                }
+                let mut cfg = EnvConfig {
+                    train_pool_size: 32,
+                    ..EnvConfig::cube(size)
+                };
+                cfg.prior.replan_off_path = off_path;
+                cfg.prior.replan_by = by;
+                let mut env = BatchEnv::new_train(&cfg, B, 1).unwrap();
+                let n = env.n_agents();
+                let mut rng = ChaCha8Rng::seed_from_u64(7);
+                let mut actions = vec![6u8; B * n];
+                let mut episodes = 0usize;
+                let t = time(secs, || {
+                    match policy {
+                        Policy::Guided => guided_actions(&env, &mut rng, &mut actions),
+                        Policy::Random => random_actions(env.avail(), &mut rng, &mut actions),
+                    }
+                    env.step(&actions).unwrap();
+                    episodes += env.drain_episodes().len();
+                });
                 report(&name, t, Some(((B * n) as f64, "agent-steps")));
                 println!("{:<40} ({episodes} episodes ended, with pool resets)", "");
             }

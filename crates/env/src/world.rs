@@ -396,8 +396,15 @@ impl TrainStream {
 
     /// The next training instance.
     pub fn next_instance(&mut self) -> Result<Instance, EnvError> {
-        let s = instance_seed(Stream::Train, self.seed, self.next);
+        let inst = self.instance(self.next);
         self.next += 1;
+        inst
+    }
+
+    /// Training instance `i` of the stream (what the `i`-th [`Self::next_instance`] returns): a
+    /// pure function of the seed and `i`, so instances can be made ahead, in any order.
+    pub fn instance(&self, i: u64) -> Result<Instance, EnvError> {
+        let s = instance_seed(Stream::Train, self.seed, i);
         if self.mix.is_empty() {
             make_instance(&self.world, s)
         } else {

@@ -44,6 +44,7 @@ use crate::trajectory::EpisodeTrajectory;
 use crate::world::Instance;
 
 mod pool;
+mod prefetch;
 #[cfg(test)]
 mod tests;
 
@@ -72,12 +73,23 @@ pub struct BatchEnv {
 
 impl BatchEnv {
     /// `n_envs` training environments, instances from the training stream of `seed`.
+    /// The pool's fresh instances are made ahead on `PGL_ENV_PREFETCH` worker threads (default
+    /// 2 where the process may use two or more CPUs; the instances do not depend on it).
     pub fn new_train(cfg: &EnvConfig, n_envs: usize, seed: u64) -> Result<Self, EnvError> {
+        Self::new_train_with(cfg, n_envs, seed, prefetch::prefetch_workers()?)
+    }
+
+    fn new_train_with(
+        cfg: &EnvConfig,
+        n_envs: usize,
+        seed: u64,
+        workers: usize,
+    ) -> Result<Self, EnvError> {
         cfg.validate()?;
         if n_envs == 0 {
             return Err(EnvError::config("n_envs", "must be >= 1, got 0"));
         }
-        let mut pool = TrainPool::new(cfg, seed)?;
+        let mut pool = TrainPool::new(cfg, seed, workers)?;
         let envs = (0..n_envs)
             .map(|_| Env::new(cfg, pool.draw(), false))
             .collect::<Result<Vec<_>, _>>()?;

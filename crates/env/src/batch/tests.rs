@@ -82,7 +82,7 @@ fn pool_refreshes_by_env_steps() {
         ..small_cfg()
     };
     let mut b = BatchEnv::new_train(&cfg, 3, 1).unwrap();
-    let drawn = |b: &BatchEnv| b.pool.as_ref().unwrap().stream.drawn();
+    let drawn = |b: &BatchEnv| b.pool.as_ref().unwrap().fresh.taken();
     assert_eq!(drawn(&b), 4);
     // Random actions end episodes quickly; the refresh rate does not depend on it.
     let mut rng = ChaCha8Rng::seed_from_u64(9);
@@ -95,9 +95,12 @@ fn pool_refreshes_by_env_steps() {
 
 #[test]
 fn same_seed_same_numbers() {
-    let cfg = small_cfg();
-    let run = |seed| {
-        let mut b = BatchEnv::new_train(&cfg, 2, seed).unwrap();
+    let cfg = EnvConfig {
+        train_pool_refresh_steps: 3,
+        ..small_cfg()
+    };
+    let run_with = |seed, workers| {
+        let mut b = BatchEnv::new_train_with(&cfg, 2, seed, workers).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let mut acc = Vec::new();
         for _ in 0..100 {
@@ -108,8 +111,23 @@ fn same_seed_same_numbers() {
         }
         acc
     };
+    let run = |seed| run_with(seed, 0);
     assert_eq!(run(3), run(3));
     assert_ne!(run(3), run(4));
+    // Fresh pool instances made ahead on worker threads are the inline ones.
+    for workers in [1, 2, 3] {
+        assert_eq!(run_with(3, workers), run(3), "{workers} prefetch workers");
+    }
+    let mut b = BatchEnv::new_train_with(&cfg, 2, 3, 2).unwrap();
+    b.step(&[0; 8]).unwrap();
+    let mut c = b.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for _ in 0..50 {
+        let a: Vec<u8> = (0..8).map(|_| rng.gen_range(0..7)).collect();
+        b.step(&a).unwrap();
+        c.step(&a).unwrap();
+        assert_eq!(b.obs(), c.obs(), "a clone steps like its original");
+    }
 }
 
 #[test]

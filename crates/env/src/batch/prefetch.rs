@@ -1,0 +1,231 @@
+//! The training pool's fresh instances, made ahead of time on worker threads.
+//!
+//! Instance `i` of a [`TrainStream`] is a pure function of the stream's seed and `i`
+//! ([`TrainStream::instance`]), so instances made ahead, on any number of threads and in any
+//! order, are exactly those the pool would have made inline: the consumer takes them strictly in
+//! index order. Workers run at most `depth` instances ahead of the consumer, then sleep until it
+//! takes one; a panic in a worker is re-raised in the consumer, as it would have been inline.
+//!
+//! The number of workers is `PGL_ENV_PREFETCH` if set (0 makes every instance inline, in the
+//! calling thread), else 2 where the process may run on two or more CPUs and 0 where it may run
+//! on one (a pinned process gains nothing from a second thread on its own core).
+
+use std::collections::BTreeMap;
+use std::panic::{self, AssertUnwindSafe};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+
+use crate::error::EnvError;
+use crate::world::{Instance, TrainStream};
+
+/// The environment variable that sets the number of worker threads.
+pub(super) const PREFETCH_VAR: &str = "PGL_ENV_PREFETCH";
+
+/// What a worker hands back for one index: the instance, its error, or its panic.
+type Made = std::thread::Result<Result<Instance, EnvError>>;
+
+/// Worker threads from `PGL_ENV_PREFETCH`, else the default (see the module doc).
+pub(super) fn prefetch_workers() -> Result<usize, EnvError> {
+    match std::env::var(PREFETCH_VAR) {
+        Ok(v) => v.trim().parse::<usize>().map_err(|_| {
+            EnvError::config(
+                PREFETCH_VAR,
+                format!("must be a whole number of worker threads (0 = none), got {v:?}"),
+            )
+        }),
+        Err(std::env::VarError::NotPresent) => Ok(
+            match std::thread::available_parallelism().map_or(1, |n| n.get()) {
+                1 => 0,
+                _ => 2,
+            },
+        ),
+        Err(std::env::VarError::NotUnicode(v)) => Err(EnvError::config(
+            PREFETCH_VAR,
+            format!("must be a whole number of worker threads (0 = none), got {v:?}"),
+        )),
+    }
+}
+
+#[derive(Default)]
+struct State {
+    /// The next index a worker may claim.
+    claim: u64,
+    /// Workers claim only indices below this (the consumer's next index + depth).
+    limit: u64,
+    /// Made instances not yet taken, by index.
+    done: BTreeMap<u64, Made>,
+    stop: bool,
+}
+
+struct Shared {
+    state: Mutex<State>,
+    /// Signalled when an instance is made.
+    made: Condvar,
+    /// Signalled when the limit rises or the workers must stop.
+    room: Condvar,
+}
+
+impl Shared {
+    fn lock(&self) -> MutexGuard<'_, State> {
+        // The lock is never held while an instance is made, so no panic can poison it.
+        self.state.lock().expect("prefetch state poisoned")
+    }
+}
+
+/// The instances of one stream, in index order, made inline or ahead by worker threads.
+pub(super) struct Prefetch {
+    stream: TrainStream,
+    /// Index of the next instance handed out.
+    next: u64,
+    workers: usize,
+    shared: Arc<Shared>,
+    handles: Vec<JoinHandle<()>>,
+}
+
+impl Prefetch {
+    /// Instances `start, start + 1, …` of `stream`, made by `workers` threads at most `depth`
+    /// ahead of the consumer (inline when `workers` is 0).
+    pub(super) fn new(stream: TrainStream, start: u64, workers: usize, depth: u64) -> Self {
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State {
+                claim: start,
+                limit: start + depth.max(workers as u64),
+                ..State::default()
+            }),
+            made: Condvar::new(),
+            room: Condvar::new(),
+        });
+        let handles = (0..workers)
+            .map(|_| {
+                let (stream, shared) = (stream.clone(), Arc::clone(&shared));
+                std::thread::spawn(move || work(&stream, &shared))
+            })
+            .collect();
+        Self {
+            stream,
+            next: start,
+            workers,
+            shared,
+            handles,
+        }
+    }
+
+    /// How many instances have been taken.
+    #[cfg(test)]
+    pub(super) fn taken(&self) -> u64 {
+        self.next
+    }
+
+    /// The next instance of the stream.
+    pub(super) fn take(&mut self) -> Result<Instance, EnvError> {
+        let i = self.next;
+        self.next += 1;
+        if self.workers == 0 {
+            return self.stream.instance(i);
+        }
+        let mut st = self.shared.lock();
+        let made = loop {
+            if let Some(made) = st.done.remove(&i) {
+                break made;
+            }
+            st = self.shared.made.wait(st).expect("prefetch state poisoned");
+        };
+        let depth = st.limit - i;
+        st.limit = self.next + depth;
+        drop(st);
+        self.shared.room.notify_all();
+        made.unwrap_or_else(|payload| panic::resume_unwind(payload))
+    }
+}
+
+/// A worker: claims the lowest unclaimed index below the limit, makes its instance without the
+/// lock, hands it over, until told to stop.
+fn work(stream: &TrainStream, shared: &Shared) {
+    let mut st = shared.lock();
+    loop {
+        if st.stop {
+            return;
+        }
+        if st.claim >= st.limit {
+            st = shared.room.wait(st).expect("prefetch state poisoned");
+            continue;
+        }
+        let i = st.claim;
+        st.claim += 1;
+        drop(st);
+        let made = panic::catch_unwind(AssertUnwindSafe(|| stream.instance(i)));
+        st = shared.lock();
+        st.done.insert(i, made);
+        shared.made.notify_all();
+    }
+}
+
+impl Clone for Prefetch {
+    /// A prefetcher of the same stream from the same next index, with its own workers.
+    fn clone(&self) -> Self {
+        let depth = {
+            let st = self.shared.lock();
+            st.limit.saturating_sub(self.next)
+        };
+        Self::new(self.stream.clone(), self.next, self.workers, depth)
+    }
+}
+
+impl Drop for Prefetch {
+    fn drop(&mut self) {
+        self.shared.lock().stop = true;
+        self.shared.room.notify_all();
+        for h in self.handles.drain(..) {
+            // A worker's panic was caught and stored; joining cannot fail in practice.
+            let _ = h.join();
+        }
+    }
+}
+
+impl std::fmt::Debug for Prefetch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Prefetch")
+            .field("stream", &self.stream)
+            .field("next", &self.next)
+            .field("workers", &self.workers)
+            .finish_non_exhaustive()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::WorldConfig;
+
+    fn stream() -> TrainStream {
+        TrainStream::new(WorldConfig::cube(8), 3).unwrap()
+    }
+
+    #[test]
+    fn workers_hand_out_the_inline_instances_in_order() {
+        let inline: Vec<_> = {
+            let mut s = stream();
+            (0..12).map(|_| s.next_instance().unwrap()).collect()
+        };
+        for (workers, depth) in [(0, 0), (1, 1), (2, 2), (3, 7)] {
+            let mut p = Prefetch::new(stream(), 0, workers, depth);
+            let got: Vec<_> = (0..12).map(|_| p.take().unwrap()).collect();
+            assert_eq!(got, inline, "workers {workers}, depth {depth}");
+        }
+    }
+
+    #[test]
+    fn a_clone_continues_from_the_same_index() {
+        let mut a = Prefetch::new(stream(), 5, 2, 3);
+        a.take().unwrap();
+        let mut b = a.clone();
+        for _ in 0..4 {
+            assert_eq!(a.take().unwrap(), b.take().unwrap());
+        }
+        let mut s = stream();
+        for _ in 0..10 {
+            s.next_instance().unwrap();
+        }
+        assert_eq!(a.take().unwrap(), s.next_instance().unwrap());
+    }
+}
