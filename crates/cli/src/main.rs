@@ -54,8 +54,16 @@ enum Command {
 /// error, 130 a training run stopped by Ctrl-C or SIGTERM (`cmd::train::INTERRUPTED`).
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    // A bad kernel setting fails here, before any work, rather than being ignored later.
-    if let Err(e) = pgl_nn::simd::check_env() {
+    // A bad kernel, thread or prefetch setting fails here, before any work, rather than being
+    // ignored (or failing) later.
+    let env_checks = [
+        pgl_nn::simd::check_env().map(|_| ()),
+        pgl_nn::gemm::check_threads_env(),
+        pgl_env::prefetch_workers()
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+    ];
+    if let Some(Err(e)) = env_checks.into_iter().find(Result::is_err) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }

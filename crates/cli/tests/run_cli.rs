@@ -190,25 +190,36 @@ fn a_run_without_checkpoint_restarts_and_a_failed_start_leaves_nothing() {
     );
 }
 
-/// A bad `PGL_ENV_PREFETCH` (the pool's worker threads) fails at once, naming the variable and
-/// its value, and leaves no run directory; `0` (inline) runs.
+/// A bad `PGL_ENV_PREFETCH` (the pool's worker threads) or `PGL_NN_THREADS` fails at once,
+/// naming the variable and its value, and leaves no run directory; `0` (inline) runs.
 #[test]
-fn a_bad_prefetch_variable_fails_fast_and_leaves_nothing() {
+fn bad_thread_variables_fail_fast_and_leave_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     std::fs::write(dir.join("tiny.toml"), TINY).unwrap();
-    let train = |out: &str, value: &str| {
+    let train = |out: &str, var: &str, value: &str| {
         Command::new(env!("CARGO_BIN_EXE_pglqmix"))
             .args(["train", "--config", "tiny.toml", "--out", out, "--quiet"])
             .current_dir(dir)
-            .env("PGL_ENV_PREFETCH", value)
+            .env(var, value)
             .output()
             .expect("the pglqmix binary runs")
     };
-    let o = train("bad", "two");
+    let o = train("bad", "PGL_ENV_PREFETCH", "two");
     assert_error(&o, &["PGL_ENV_PREFETCH", "\"two\"", "whole number"]);
-    assert!(!dir.join("bad").exists(), "a failed start must leave nothing");
-    let o = train("inline", "0");
+    assert!(
+        !dir.join("bad").exists(),
+        "a failed start must leave nothing"
+    );
+    for value in ["0", "-1", "1.5"] {
+        let o = train("bad", "PGL_NN_THREADS", value);
+        assert_error(&o, &["PGL_NN_THREADS", value, ">= 1"]);
+        assert!(
+            !dir.join("bad").exists(),
+            "a failed start must leave nothing"
+        );
+    }
+    let o = train("inline", "PGL_ENV_PREFETCH", "0");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(metrics_steps(&dir.join("inline")), [16, 32, 48, 64]);
 }

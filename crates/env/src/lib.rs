@@ -35,7 +35,7 @@ pub mod world;
 
 pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
 pub use atomic::write_atomic;
-pub use batch::BatchEnv;
+pub use batch::{prefetch_workers, BatchEnv, PREFETCH_VAR};
 pub use config::{
     EnvConfig, PriorConfig, ReplanBy, RewardConfig, ShapingAggregate, ShapingDistance,
 };

@@ -33,7 +33,7 @@ pub fn threads() -> usize {
     static T: OnceLock<usize> = OnceLock::new();
     match THREADS_OVERRIDE.load(std::sync::atomic::Ordering::Relaxed) {
         0 => *T.get_or_init(|| {
-            std::env::var("PGL_NN_THREADS")
+            std::env::var(THREADS_ENV)
                 .ok()
                 .and_then(|v| v.parse::<usize>().ok())
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -42,6 +42,24 @@ pub fn threads() -> usize {
         n => n,
     }
 }
+
+/// Checks `PGL_NN_THREADS` as the process sees it: unset, or a whole number >= 1 (binaries call
+/// this at start to fail early with a clear message; [`threads`] itself ignores a bad value).
+pub fn check_threads_env() -> Result<(), String> {
+    match std::env::var_os(THREADS_ENV) {
+        None => Ok(()),
+        Some(v) => match v.to_str().and_then(|s| s.trim().parse::<usize>().ok()) {
+            Some(n) if n >= 1 => Ok(()),
+            _ => Err(format!(
+                "invalid {THREADS_ENV}={v:?}: must be a whole number of threads >= 1 (unset: the \
+                 CPUs the process may use)"
+            )),
+        },
+    }
+}
+
+/// The environment variable that sets [`threads`].
+pub const THREADS_ENV: &str = "PGL_NN_THREADS";
 
 /// Sets the thread count for the whole process (0 restores the default of [`threads`]).
 /// The matrixmultiply fallback keeps its own setting (`MATMUL_NUM_THREADS`).

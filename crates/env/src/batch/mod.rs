@@ -45,6 +45,7 @@ use crate::world::Instance;
 
 mod pool;
 mod prefetch;
+pub use prefetch::{prefetch_workers, PREFETCH_VAR};
 #[cfg(test)]
 mod tests;
 

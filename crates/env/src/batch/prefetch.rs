@@ -19,13 +19,13 @@ use crate::error::EnvError;
 use crate::world::{Instance, TrainStream};
 
 /// The environment variable that sets the number of worker threads.
-pub(super) const PREFETCH_VAR: &str = "PGL_ENV_PREFETCH";
+pub const PREFETCH_VAR: &str = "PGL_ENV_PREFETCH";
 
 /// What a worker hands back for one index: the instance, its error, or its panic.
 type Made = std::thread::Result<Result<Instance, EnvError>>;
 
 /// Worker threads from `PGL_ENV_PREFETCH`, else the default (see the module doc).
-pub(super) fn prefetch_workers() -> Result<usize, EnvError> {
+pub fn prefetch_workers() -> Result<usize, EnvError> {
     match std::env::var(PREFETCH_VAR) {
         Ok(v) => v.trim().parse::<usize>().map_err(|_| {
             EnvError::config(
