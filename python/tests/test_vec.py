@@ -85,3 +85,51 @@ def test_actions_in_any_integer_dtype_and_order():
         v = pe.VecEnv(4, seed=8)
         v.step(arr)
         np.testing.assert_array_equal(v.obs, ref.obs)
+
+
+def test_a_forked_child_steps_like_its_parent():
+    # The pool's fresh instances are made on worker threads, which a fork does not copy: the
+    # child makes them inline, the same ones, and neither process hangs.
+    import os
+    import time
+
+    saved = os.environ.get("PGL_ENV_PREFETCH")
+    os.environ["PGL_ENV_PREFETCH"] = "2"
+    try:
+        v = pe.VecEnv(4, seed=3, config={"train_pool_refresh_steps": 4, "train_pool_size": 4})
+    finally:
+        if saved is None:
+            os.environ.pop("PGL_ENV_PREFETCH")
+        else:
+            os.environ["PGL_ENV_PREFETCH"] = saved
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        v.step(v.random_actions(rng))
+
+    def walk() -> float:
+        r = np.random.default_rng(2)
+        total = 0.0
+        for _ in range(60):  # 240 env steps: 60 fresh instances
+            v.step(v.random_actions(r))
+            total += float(v.obs.sum()) + float(v.reward.sum())
+        return total
+
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child
+        try:
+            os.write(write, repr(walk()).encode())
+        finally:
+            os._exit(0)
+    os.close(write)
+    mine = walk()
+    deadline = time.monotonic() + 60
+    while os.waitpid(pid, os.WNOHANG) == (0, 0):
+        if time.monotonic() > deadline:
+            os.kill(pid, 9)
+            raise AssertionError("the forked child hung")
+        time.sleep(0.05)
+    theirs = float(os.read(read, 64).decode())
+    os.close(read)
+    assert theirs == mine
+    del v  # the parent's workers stop and join

@@ -6,6 +6,10 @@
 //! index order. Workers run at most `depth` instances ahead of the consumer, then sleep until it
 //! takes one; a panic in a worker is re-raised in the consumer, as it would have been inline.
 //!
+//! A process forked after the workers started (Python's `multiprocessing` with the `fork` start
+//! method, for one) has none of them, and their lock may have been held at the fork: there the
+//! prefetcher never touches the shared state again and makes every instance inline.
+//!
 //! The number of workers is `PGL_ENV_PREFETCH` if set (0 makes every instance inline, in the
 //! calling thread), else 2 where the process may run on two or more CPUs and 0 where it may run
 //! on one (a pinned process gains nothing from a second thread on its own core).
@@ -80,6 +84,8 @@ pub(super) struct Prefetch {
     workers: usize,
     shared: Arc<Shared>,
     handles: Vec<JoinHandle<()>>,
+    /// The process that started the workers (see the module doc on forks).
+    pid: u32,
 }
 
 impl Prefetch {
@@ -107,7 +113,13 @@ impl Prefetch {
             workers,
             shared,
             handles,
+            pid: std::process::id(),
         }
+    }
+
+    /// True where the workers exist: a worker was started, and not in a forked child.
+    fn has_workers(&self) -> bool {
+        self.workers > 0 && self.pid == std::process::id()
     }
 
     /// How many instances have been taken.
@@ -120,7 +132,7 @@ impl Prefetch {
     pub(super) fn take(&mut self) -> Result<Instance, EnvError> {
         let i = self.next;
         self.next += 1;
-        if self.workers == 0 {
+        if !self.has_workers() {
             return self.stream.instance(i);
         }
         let mut st = self.shared.lock();
@@ -163,6 +175,9 @@ fn work(stream: &TrainStream, shared: &Shared) {
 impl Clone for Prefetch {
     /// A prefetcher of the same stream from the same next index, with its own workers.
     fn clone(&self) -> Self {
+        if !self.has_workers() {
+            return Self::new(self.stream.clone(), self.next, 0, 0);
+        }
         let depth = {
             let st = self.shared.lock();
             st.limit.saturating_sub(self.next)
@@ -173,6 +188,12 @@ impl Clone for Prefetch {
 
 impl Drop for Prefetch {
     fn drop(&mut self) {
+        if !self.has_workers() {
+            // In a forked child the workers' threads do not exist and their lock may be held
+            // for good: leave both alone.
+            std::mem::forget(std::mem::take(&mut self.handles));
+            return;
+        }
         self.shared.lock().stop = true;
         self.shared.room.notify_all();
         for h in self.handles.drain(..) {
