@@ -10,7 +10,8 @@
 //! Cost: one read per neighbour and move, O(path length), against A*'s expansion of every
 //! voxel whose Manhattan bound ties with the path length. The instances hold the BFS field of
 //! every target ([`crate::Instance::target_fields`]), so a re-planned reference path costs a
-//! walk, not a search (docs/ENV.md, "Prior").
+//! walk, not a search (docs/ENV.md, "Prior"); the environment's paths (`ref_path.rs`) walk only
+//! until they meet the path they replace.
 
 use crate::grid::{Dims, Pos};
 
@@ -29,43 +30,63 @@ pub fn descend(field: &[u32], dims: Dims, start: Pos, out: &mut Vec<Pos>) -> boo
     if left == u32::MAX {
         return false;
     }
-    let (sx, sy) = (1usize, dims.nx);
-    let sz = dims.nx * dims.ny;
     let mut p = start;
     out.reserve(left as usize + 1);
     out.push(p);
     while left > 0 {
-        let want = left - 1;
-        // Neighbours in increasing flat index; a step leaves the grid only where the
-        // coordinate is at its bound.
-        let (j, q) = if p.z > 0 && field[i - sz] == want {
-            (i - sz, Pos::new(p.x, p.y, p.z - 1))
-        } else if p.y > 0 && field[i - sy] == want {
-            (i - sy, Pos::new(p.x, p.y - 1, p.z))
-        } else if p.x > 0 && field[i - sx] == want {
-            (i - sx, Pos::new(p.x - 1, p.y, p.z))
-        } else if (p.x as usize) + 1 < dims.nx && field[i + sx] == want {
-            (i + sx, Pos::new(p.x + 1, p.y, p.z))
-        } else if (p.y as usize) + 1 < dims.ny && field[i + sy] == want {
-            (i + sy, Pos::new(p.x, p.y + 1, p.z))
-        } else if (p.z as usize) + 1 < dims.nz && field[i + sz] == want {
-            (i + sz, Pos::new(p.x, p.y, p.z + 1))
-        } else {
+        let Some((j, q)) = step_down(field, dims, i, p, left) else {
             // Not a BFS field: no neighbour one move nearer.
-            debug_assert!(false, "descend: no neighbour at distance {want} from {p:?}");
+            debug_assert!(
+                false,
+                "descend: no neighbour at distance {} from {p:?}",
+                left - 1
+            );
             out.clear();
             return false;
         };
         i = j;
         p = q;
-        left = want;
+        left -= 1;
         out.push(p);
     }
     true
 }
 
+/// One move of [`descend`]: from voxel `p` (flat index `i`, field value `left > 0`) to the
+/// neighbour at `left − 1` with the smallest flat index, as `(index, voxel)`; `None` when no
+/// neighbour is one move nearer (`field` is not a BFS field).
+#[inline]
+pub(crate) fn step_down(
+    field: &[u32],
+    dims: Dims,
+    i: usize,
+    p: Pos,
+    left: u32,
+) -> Option<(usize, Pos)> {
+    let want = left - 1;
+    let (sx, sy) = (1usize, dims.nx);
+    let sz = dims.nx * dims.ny;
+    // Neighbours in increasing flat index; a step leaves the grid only where the coordinate is
+    // at its bound.
+    Some(if p.z > 0 && field[i - sz] == want {
+        (i - sz, Pos::new(p.x, p.y, p.z - 1))
+    } else if p.y > 0 && field[i - sy] == want {
+        (i - sy, Pos::new(p.x, p.y - 1, p.z))
+    } else if p.x > 0 && field[i - sx] == want {
+        (i - sx, Pos::new(p.x - 1, p.y, p.z))
+    } else if (p.x as usize) + 1 < dims.nx && field[i + sx] == want {
+        (i + sx, Pos::new(p.x + 1, p.y, p.z))
+    } else if (p.y as usize) + 1 < dims.ny && field[i + sy] == want {
+        (i + sy, Pos::new(p.x, p.y + 1, p.z))
+    } else if (p.z as usize) + 1 < dims.nz && field[i + sz] == want {
+        (i + sz, Pos::new(p.x, p.y, p.z + 1))
+    } else {
+        return None;
+    })
+}
+
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::astar::astar;
     use crate::bfs::bfs_field;
@@ -127,7 +148,26 @@ mod tests {
         None
     }
 
-    fn random_free(grid: &Grid, rng: &mut ChaCha8Rng) -> Pos {
+    /// One map of each obstacle kind (mixed, clutter, urban), `size`³, seeds `seed..seed + 3`.
+    pub(crate) fn three_kinds(size: usize, seed: u64) -> impl Iterator<Item = Grid> {
+        [
+            ObstacleKind::Mixed,
+            ObstacleKind::Clutter,
+            ObstacleKind::Urban,
+        ]
+        .into_iter()
+        .zip(seed..)
+        .map(move |(kind, s)| {
+            let cfg = MapConfig {
+                kind,
+                ..MapConfig::cube(size)
+            };
+            generate_map(&cfg, &mut ChaCha8Rng::seed_from_u64(s)).unwrap()
+        })
+    }
+
+    /// A uniformly drawn free voxel of `grid` (which must have one).
+    pub(crate) fn random_free(grid: &Grid, rng: &mut ChaCha8Rng) -> Pos {
         let d = grid.dims();
         loop {
             let p = Pos::new(
@@ -145,19 +185,7 @@ mod tests {
     fn descent_is_astar_with_the_exact_heuristic_and_as_short_as_manhattan_astar() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut checked = 0;
-        for (k, kind) in [
-            ObstacleKind::Mixed,
-            ObstacleKind::Clutter,
-            ObstacleKind::Urban,
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let cfg = MapConfig {
-                kind,
-                ..MapConfig::cube(16)
-            };
-            let grid = generate_map(&cfg, &mut ChaCha8Rng::seed_from_u64(100 + k as u64)).unwrap();
+        for grid in three_kinds(16, 100) {
             for _ in 0..40 {
                 let (a, b) = (random_free(&grid, &mut rng), random_free(&grid, &mut rng));
                 let field = bfs_field(&grid, b);

@@ -25,6 +25,7 @@ pub mod grid;
 pub mod obs;
 mod parked;
 pub mod prior;
+mod ref_path;
 pub mod reward;
 mod right_of_way;
 pub mod rules;

@@ -18,7 +18,6 @@
 //! counts as a collision.
 
 use crate::grid::{Grid, Pos};
-use crate::prior::first_ahead;
 
 /// Blocks, in `parked`, the voxel of every UAV that arrived since the last call (`arrived`
 /// now, not `was_arrived` before). Returns whether any did.
@@ -38,14 +37,10 @@ pub(crate) fn block_new_arrivals(
     any
 }
 
-/// Whether `path`, from its first node ahead of `p` on, enters a voxel blocked in `parked`.
-pub(crate) fn blocked_ahead(parked: &Grid, path: &[Pos], p: Pos) -> bool {
-    if path.is_empty() {
-        return false;
-    }
-    path[first_ahead(path, p)..]
-        .iter()
-        .any(|&q| !parked.is_free(q))
+/// Whether `ahead`, a path from its first node ahead of the UAV on
+/// ([`crate::prior::first_ahead`]), enters a voxel blocked in `parked`.
+pub(crate) fn blocked_ahead(parked: &Grid, ahead: &[Pos]) -> bool {
+    ahead.iter().any(|&q| !parked.is_free(q))
 }
 
 #[cfg(test)]

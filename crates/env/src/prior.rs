@@ -84,7 +84,15 @@ pub fn any_visible(path: &[Pos], p: Pos, r_o: f32) -> bool {
 /// Whether `p` is a node of `path` (the path must be 6-connected; same stretch skipping as
 /// [`any_visible`], so a UAV far from its path costs a few jumps, not a scan).
 pub fn on_path(path: &[Pos], p: Pos) -> bool {
-    near_nodes(path, p, 0, 0).any(|(_, q)| q == p)
+    node_index(path, p).is_some()
+}
+
+/// The index of the first node of `path` equal to `p` (the only one: paths are simple), with
+/// [`on_path`]'s stretch skipping.
+pub fn node_index(path: &[Pos], p: Pos) -> Option<usize> {
+    near_nodes(path, p, 0, 0)
+        .find(|&(_, q)| q == p)
+        .map(|(j, _)| j)
 }
 
 /// Everything the prior of one UAV needs at one step.
@@ -93,6 +101,9 @@ pub struct PriorInput<'a> {
     pub path: &'a [Pos],
     /// The UAV's position p_i(t).
     pub pos: Pos,
+    /// The index of `pos` in `path` when the caller knows it is a node (paths are simple, so
+    /// it is the nearest node); `None`: found by a scan.
+    pub at: Option<usize>,
     /// The UAV's target TA_i.
     pub target: Pos,
     /// Positions of all UAVs; `uavs[me] == pos`. Only the others within r_o of `pos` count.
@@ -132,11 +143,13 @@ pub fn write_prior(inp: &PriorInput<'_>, out: &mut [f32]) -> usize {
     let big_r = r.floor() as i32;
     // Nearest node (ties: the later one) among the nodes within L∞ ≤ ⌊r_o⌋, which contain
     // every node within Euclidean r_o. None there: nothing is visible.
-    let mut best: Option<(usize, i64)> = None;
-    for (j, q) in near_nodes(path, p, big_r, 0) {
-        let d2 = q.dist2(p);
-        if best.is_none_or(|(_, b)| d2 <= b) {
-            best = Some((j, d2));
+    let mut best: Option<(usize, i64)> = inp.at.map(|j| (j, 0));
+    if best.is_none() {
+        for (j, q) in near_nodes(path, p, big_r, 0) {
+            let d2 = q.dist2(p);
+            if best.is_none_or(|(_, b)| d2 <= b) {
+                best = Some((j, d2));
+            }
         }
     }
     let Some((nearest, nearest_d2)) = best else {
@@ -231,6 +244,7 @@ mod tests {
         let inp = PriorInput {
             path: &path,
             pos: uavs[0],
+            at: Some(2),
             target: Pos::new(8, 4, 4),
             uavs: &uavs,
             me: 0,
@@ -314,6 +328,10 @@ mod tests {
                         q.y + rng.gen_range(-2..=2),
                         q.z,
                     );
+                    // And often exactly on a node, where a hint applies.
+                    if rng.gen_bool(0.4) {
+                        uavs[me] = q;
+                    }
                 }
                 let p = uavs[me];
                 assert_eq!(on_path(path, p), path.contains(&p), "{p:?}");
@@ -322,9 +340,10 @@ mod tests {
                         any_visible(path, p, r_o),
                         path.iter().any(|q| q.dist2(p) as f32 <= r_o * r_o)
                     );
-                    let inp = PriorInput {
+                    let mut inp = PriorInput {
                         path,
                         pos: uavs[me],
+                        at: None,
                         target: inst.scenario.targets[me],
                         uavs: &uavs,
                         me,
@@ -332,10 +351,18 @@ mod tests {
                         r_o,
                     };
                     let mut fast = vec![0.0; 6 * PRIOR_ENTRY];
-                    non_empty += usize::from(write_prior(&inp, &mut fast) > 0);
+                    let visible = write_prior(&inp, &mut fast);
+                    non_empty += usize::from(visible > 0);
                     let want = reference(&inp, 6);
                     for (a, b) in fast.iter().zip(&want) {
                         assert!((a - b).abs() < 1e-6, "{fast:?} vs {want:?}");
+                    }
+                    // Told where the UAV stands on its path: the same bits.
+                    inp.at = node_index(path, p);
+                    if inp.at.is_some() {
+                        let mut hinted = vec![0.0; 6 * PRIOR_ENTRY];
+                        assert_eq!(write_prior(&inp, &mut hinted), visible);
+                        assert_eq!(hinted, fast);
                     }
                 }
             }

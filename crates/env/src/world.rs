@@ -126,6 +126,13 @@ impl Instance {
         self.scenario.n_uavs()
     }
 
+    /// UAV `uav`'s geodesic field ([`Instance::target_fields`]; empty where an instance was
+    /// built without them).
+    #[inline]
+    pub fn target_field(&self, uav: usize) -> &[u32] {
+        self.target_fields.get(uav).map_or(&[], Vec::as_slice)
+    }
+
     /// Geodesic moves from `p` to UAV `uav`'s target, or `None` when `p` is off the grid, in an
     /// obstacle or cut off from the target.
     #[inline]

@@ -23,6 +23,7 @@ use crate::error::EnvError;
 use crate::grid::{Action, Grid, Pos};
 use crate::obs::ObsLayout;
 use crate::parked::block_new_arrivals;
+use crate::ref_path::RefPath;
 use crate::reward::{reward_terms, RewardTerms, StepMeasures};
 use crate::rules::{check_transition, Collision};
 use crate::trajectory::Outcome;
@@ -88,10 +89,12 @@ pub struct Env {
     traj: Vec<Vec<Pos>>,
     min_obstacle_seen: f32,
     min_uav_seen: f32,
+    /// [`Env::team_distance`] of the current positions (the next step's d_g before).
+    d_g: f32,
     /// The reference path each UAV's prior reads: the instance's A* path, re-planned from the
     /// UAV's voxel when it is lost or off it ([`crate::PriorConfig::replan_when_lost`],
     /// [`crate::PriorConfig::replan_off_path`]).
-    pub(crate) paths: Vec<Vec<Pos>>,
+    pub(crate) paths: Vec<RefPath>,
     /// Re-plans in the current episode, summed over the UAVs.
     replans: usize,
     /// A* buffers for re-planning (`None` unless re-planning is on).
@@ -139,7 +142,8 @@ impl Env {
             traj: vec![Vec::new(); n],
             min_obstacle_seen: f32::INFINITY,
             min_uav_seen: f32::INFINITY,
-            paths: vec![Vec::new(); n],
+            d_g: 0.0,
+            paths: vec![RefPath::default(); n],
             replans: 0,
             searcher: (cfg.prior.enabled
                 && (cfg.prior.replan_when_lost
@@ -188,9 +192,9 @@ impl Env {
         }
         self.min_obstacle_seen = f32::INFINITY;
         self.min_uav_seen = f32::INFINITY;
-        for (path, reference) in self.paths.iter_mut().zip(&self.inst.ref_paths) {
-            path.clear();
-            path.extend_from_slice(reference);
+        let dims = self.inst.dims();
+        for (i, (path, reference)) in self.paths.iter_mut().zip(&self.inst.ref_paths).enumerate() {
+            path.set(reference, self.inst.target_field(i), dims);
         }
         self.replans = 0;
         self.n_parked = 0;
@@ -206,6 +210,7 @@ impl Env {
             self.replan_paths(true);
         }
         self.track_safety();
+        self.d_g = self.team_distance();
         Ok(())
     }
 
@@ -242,7 +247,7 @@ impl Env {
     /// The reference path UAV `i`'s prior currently reads (the instance's A* path unless it
     /// was re-planned).
     pub fn reference_path(&self, i: usize) -> &[Pos] {
-        &self.paths[i]
+        self.paths[i].nodes()
     }
 
     /// Reference paths re-planned so far in this episode, summed over the UAVs.
@@ -311,7 +316,9 @@ impl Env {
             return Ok(StepInfo::default());
         }
         let n = self.pos.len();
-        let d_g_before = self.team_distance();
+        // Positions change only here and in `reset`, which both leave `d_g` current.
+        let d_g_before = self.d_g;
+        debug_assert_eq!(d_g_before.to_bits(), self.team_distance().to_bits());
         self.prev.copy_from_slice(&self.pos);
         self.was_arrived.copy_from_slice(&self.arrived);
         for i in 0..n {
@@ -379,9 +386,10 @@ impl Env {
         } else {
             (min_u2 as f32).sqrt()
         };
+        self.d_g = self.team_distance();
         let m = StepMeasures {
             d_g_before,
-            d_g_after: self.team_distance(),
+            d_g_after: self.d_g,
             n_uavs: n,
             min_obstacle_dist: min_o,
             min_uav_dist: min_u,

@@ -3,9 +3,8 @@
 
 use super::Env;
 use crate::config::ReplanBy;
-use crate::descent::descend;
 use crate::parked::blocked_ahead;
-use crate::prior::{any_visible, on_path};
+use crate::prior::any_visible;
 
 impl Env {
     /// Re-plans the reference path of every flying UAV that is off it
@@ -19,6 +18,7 @@ impl Env {
             return;
         };
         let inst = &self.inst;
+        let dims = inst.dims();
         let prior = &self.cfg.prior;
         let off_path = prior.replan_off_path;
         let replans_stray = prior.replan_when_lost || off_path;
@@ -28,51 +28,43 @@ impl Env {
             if self.arrived[i] || !inst.grid.is_free(p) {
                 continue;
             }
-            let crosses_parked =
-                parked_changed && parked.is_some_and(|g| blocked_ahead(g, &self.paths[i], p));
+            let field = inst.target_field(i);
+            let path = &mut self.paths[i];
+            let crosses_parked = parked_changed
+                && parked.is_some_and(|g| {
+                    blocked_ahead(g, &path.nodes()[path.first_ahead(p, field, dims)..])
+                });
             let keep = !crosses_parked
                 && (!replans_stray
                     || if off_path {
-                        on_path(&self.paths[i], p)
+                        path.index_of(p, field, dims).is_some()
                     } else {
-                        any_visible(&self.paths[i], p, self.cfg.perception_radius)
+                        any_visible(path.nodes(), p, self.cfg.perception_radius)
                     });
             if keep {
                 continue;
             }
             let target = inst.scenario.targets[i];
-            let mut path = std::mem::take(&mut self.paths[i]);
+            let astar = self.cfg.world.astar;
             let around_parked = parked.is_some_and(|g| {
-                searcher.search(
-                    g,
-                    Some(&inst.distance),
-                    p,
-                    target,
-                    self.cfg.world.astar,
-                    &mut path,
-                )
+                path.replace_with(field, dims, |out| {
+                    searcher.search(g, Some(&inst.distance), p, target, astar, out)
+                })
             });
             let found = around_parked
                 || match prior.replan_by {
-                    ReplanBy::Field => descend(&inst.target_fields[i], inst.dims(), p, &mut path),
-                    ReplanBy::Astar => searcher.search(
-                        &inst.grid,
-                        Some(&inst.distance),
-                        p,
-                        target,
-                        self.cfg.world.astar,
-                        &mut path,
-                    ),
+                    ReplanBy::Field => path.descend_from(field, dims, p),
+                    ReplanBy::Astar => path.replace_with(field, dims, |out| {
+                        searcher.search(&inst.grid, Some(&inst.distance), p, target, astar, out)
+                    }),
                 };
             if found {
                 self.replans += 1;
             } else {
                 // Cut off from the target (cannot happen from a free voxel of the start's
                 // component); keep the old path.
-                path.clear();
-                path.extend_from_slice(&inst.ref_paths[i]);
+                path.set(&inst.ref_paths[i], field, dims);
             }
-            self.paths[i] = path;
         }
     }
 }

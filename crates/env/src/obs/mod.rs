@@ -27,7 +27,7 @@
 use crate::config::EnvConfig;
 use crate::env::{Env, NO_ACTION};
 use crate::grid::{Action, Dims};
-use crate::prior::{first_ahead, write_prior, PriorInput, PRIOR_ENTRY};
+use crate::prior::{write_prior, PriorInput, PRIOR_ENTRY};
 
 /// Number of floats of the per-UAV part of the state.
 pub const STATE_PER_UAV: usize = 13;
@@ -299,9 +299,11 @@ impl Env {
                 }
             }
             if l.prior_k > 0 {
+                let (field, dims) = (self.inst.target_field(i), self.inst.dims());
                 let inp = PriorInput {
-                    path: &self.paths[i],
+                    path: self.paths[i].nodes(),
                     pos: p,
+                    at: self.paths[i].index_of(p, field, dims),
                     target: tg,
                     uavs: &self.pos,
                     me: i,
@@ -413,8 +415,9 @@ impl Env {
         if self.layout.other_entry == OTHER_ENTRY_INTENT {
             e[5] = f32::from(u8::from(self.arrived[j]));
             let path = &self.paths[j];
-            if !self.arrived[j] && !path.is_empty() {
-                let next = path[first_ahead(path, q)];
+            if !self.arrived[j] && !path.nodes().is_empty() {
+                let ahead = path.first_ahead(q, self.inst.target_field(j), self.inst.dims());
+                let next = path.nodes()[ahead];
                 let off = [
                     (next.x - q.x) as f32,
                     (next.y - q.y) as f32,

@@ -1,5 +1,6 @@
 //! Unit tests of the observation layout and writers.
 use super::*;
+use crate::prior::first_ahead;
 
 #[test]
 fn sizes_for_the_paper_setup() {
