@@ -16,6 +16,8 @@
 use std::cell::RefCell;
 use std::sync::OnceLock;
 
+use crate::params::{ParamId, ParamStore, ValuesStamp};
+
 /// Whether an operand is used as stored or transposed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Trans {
@@ -288,11 +290,53 @@ pub struct PackedB {
     avx512: bool,
     /// AVX-512 panels, or (fallback) a row-major copy of op(B).
     data: Vec<f32>,
+    /// The parameter these panels hold, when packed by [`PackedB::pack_param`].
+    source: Option<PackSource>,
+}
+
+/// What [`PackedB::pack_param`] packed: the same key means the same panels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PackSource {
+    stamp: ValuesStamp,
+    id: ParamId,
+    tb: Trans,
 }
 
 impl PackedB {
     /// Packs `op(B)` (`B` stored `[k, n]` for `No`, `[n, k]` for `Yes`).
     pub fn pack(&mut self, k: usize, n: usize, b: &[f32], tb: Trans) {
+        self.source = None;
+        self.pack_values(k, n, b, tb);
+    }
+
+    /// Packs `op(W)` of the parameter `id` of `ps` (`[k, n]`), unless these panels already
+    /// hold exactly that: the same parameter of the same store, whose values have not been
+    /// written since ([`ParamStore::stamp`]). The groups of one update, the target network's
+    /// passes and the acting steps between two updates all read unchanged weights.
+    pub fn pack_param(&mut self, ps: &ParamStore, id: ParamId, k: usize, n: usize, tb: Trans) {
+        let source = PackSource {
+            stamp: ps.stamp(),
+            id,
+            tb,
+        };
+        if self.source == Some(source) && (self.k, self.n) == (k, n) {
+            return;
+        }
+        self.pack_values(k, n, ps.value(id), tb);
+        self.source = Some(source);
+    }
+
+    /// Whether these panels are [`PackedB::pack_param`]'s of `id` in `ps` as it is now.
+    pub(crate) fn holds(&self, ps: &ParamStore, id: ParamId, tb: Trans) -> bool {
+        self.source
+            == Some(PackSource {
+                stamp: ps.stamp(),
+                id,
+                tb,
+            })
+    }
+
+    fn pack_values(&mut self, k: usize, n: usize, b: &[f32], tb: Trans) {
         assert!(b.len() >= k * n, "PackedB::pack: B too short");
         self.k = k;
         self.n = n;
@@ -629,6 +673,129 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Each output row is the same k-ordered sum whether it is computed in a full 12-row tile
+    /// or in a 4- or 8-row tail tile: the first rows of a product over 1..=25 rows have the
+    /// bits of those rows in a product over 36 rows (row-major A read in place, its packed
+    /// tail, a prepacked B; k below and across the depth block).
+    #[test]
+    fn rows_have_the_same_bits_whatever_the_row_count() {
+        for &(k, n) in &[(9, 17), (128, 512), (300, 48)] {
+            let big = 36;
+            let a: Vec<f32> = (0..big * k).map(|i| (i as f32 * 0.37).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let mut pb = PackedB::default();
+            pb.pack(k, n, &b, Trans::Yes);
+            let mut full = vec![0.0; big * n];
+            sgemm(
+                big,
+                k,
+                n,
+                1.0,
+                &a,
+                Trans::No,
+                &b,
+                Trans::Yes,
+                0.0,
+                &mut full,
+            );
+            let mut full_packed = vec![0.0; big * n];
+            sgemm_packed(big, 1.0, &a, Trans::No, &pb, 0.0, &mut full_packed);
+            assert_eq!(full, full_packed);
+            for m in 1..=25 {
+                let mut c = vec![0.0; m * n];
+                sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    &a[..m * k],
+                    Trans::No,
+                    &b,
+                    Trans::Yes,
+                    0.0,
+                    &mut c,
+                );
+                assert_eq!(c, full[..m * n], "{m} rows, k = {k}, n = {n}");
+                let mut cp = vec![0.0; m * n];
+                sgemm_packed(m, 1.0, &a[..m * k], Trans::No, &pb, 0.0, &mut cp);
+                assert_eq!(cp, full[..m * n], "packed, {m} rows, k = {k}, n = {n}");
+            }
+        }
+    }
+
+    /// A parameter packed with [`PackedB::pack_param`] is packed again after any write to its
+    /// store, and a clone of the store never shares the packs of the original.
+    #[test]
+    fn packed_parameters_follow_every_write() {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+        let mut ps = ParamStore::new();
+        let (k, n) = (40, 64);
+        let w = ps
+            .add("w", &[n, k], crate::Init::Uniform(1.0), &mut rng)
+            .unwrap();
+        let x: Vec<f32> = (0..5 * k).map(|i| (i as f32 * 0.3).sin()).collect();
+        let product = |ps: &ParamStore, pb: &mut PackedB| {
+            pb.pack_param(ps, w, k, n, Trans::Yes);
+            let mut c = vec![0.0; 5 * n];
+            sgemm_packed(5, 1.0, &x, Trans::No, pb, 0.0, &mut c);
+            c
+        };
+        let fresh = |ps: &ParamStore| {
+            let mut c = vec![0.0; 5 * n];
+            sgemm(
+                5,
+                k,
+                n,
+                1.0,
+                &x,
+                Trans::No,
+                ps.value(w),
+                Trans::Yes,
+                0.0,
+                &mut c,
+            );
+            c
+        };
+        let mut pb = PackedB::default();
+        assert_eq!(product(&ps, &mut pb), fresh(&ps));
+        let before = ps.stamp();
+        ps.grad_mut(w).fill(1.0);
+        ps.zero_grad();
+        assert_eq!(ps.stamp(), before, "gradients do not move the stamp");
+        assert!(pb.holds(&ps, w, Trans::Yes));
+        let writes: [&dyn Fn(&mut ParamStore); 5] = [
+            &|p| p.value_mut(w)[0] += 1.0,
+            &|p| p.values_mut()[3] -= 2.0,
+            &|p| p.values_and_grads_mut().0[7] *= 0.5,
+            &|p| {
+                let mut other = p.clone();
+                other.values_mut().iter_mut().for_each(|v| *v *= 0.9);
+                p.soft_update_from(&other, 0.5).unwrap();
+            },
+            &|p| {
+                let mut other = p.clone();
+                other.values_mut().iter_mut().for_each(|v| *v += 0.25);
+                p.copy_values_from(&other).unwrap();
+            },
+        ];
+        for write in writes {
+            let before = ps.stamp();
+            write(&mut ps);
+            assert_ne!(ps.stamp(), before);
+            assert!(!pb.holds(&ps, w, Trans::Yes));
+            assert_eq!(product(&ps, &mut pb), fresh(&ps));
+        }
+        let mut copy = ps.clone();
+        assert_ne!(copy.stamp(), ps.stamp());
+        assert!(!pb.holds(&copy, w, Trans::Yes));
+        copy.value_mut(w).fill(0.5);
+        assert_eq!(product(&copy, &mut pb), fresh(&copy));
+        assert_eq!(product(&ps, &mut pb), fresh(&ps));
+        // A plain pack forgets the parameter it held.
+        pb.pack(k, n, copy.value(w), Trans::Yes);
+        assert!(!pb.holds(&copy, w, Trans::Yes));
     }
 
     #[test]

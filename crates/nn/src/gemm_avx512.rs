@@ -2,9 +2,11 @@
 //! matrixmultiply's AVX2 kernels at roughly half of MKL's speed on them). Classic BLIS structure:
 //! B is packed into 32-column panels (`[kc, 32]` each), A into 12-row micro-panels (`[kc, 12]`),
 //! and a 12×32 register-blocked microkernel (24 zmm accumulators, two B loads and twelve
-//! broadcasts per k) runs with the B panel in L1 and the A block in L2. Edges are handled by zero
-//! padding in the packs and masked stores. Every output element is a sum over k in the same order
-//! whatever the blocking or thread split, so results do not depend on the thread count.
+//! broadcasts per k) runs with the B panel in L1 and the A block in L2. Row tails of at most 4
+//! or 8 rows (the 8 rows per thread of a 16-episode mixer group, the last 8 of 32 agent rows)
+//! run a 4- or 8-row kernel; other edges are handled by zero padding in the packs and masked
+//! stores. Every output element is a sum over k in the same order whatever the blocking, the
+//! row kernel or the thread split, so results do not depend on the thread count.
 //!
 //! Only compiled for x86-64 and only called after `is_x86_feature_detected!("avx512f")`.
 
@@ -102,7 +104,11 @@ pub unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &m
     }
 }
 
-/// `C[0..mr, 0..nr] = alpha · (A_panel · B_panel) + beta · C` for one 12×32 tile.
+/// `C[0..mr, 0..nr] = alpha · (A_panel · B_panel) + beta · C` for one tile of at most 12×32.
+/// A tile of at most 4 or 8 rows (the tail of a row block: 8 rows of the mixer's 16 episodes
+/// per thread, the last 8 of 32) runs a 4- or 8-row kernel instead of computing zero rows.
+/// Every element is the same k-ordered chain of FMAs in each kernel, so the bits do not depend
+/// on which one runs.
 ///
 /// # Safety
 /// AVX-512F must be available; element (i, p) of the A panel is `a[p·a_step + i]` (`a_step =
@@ -122,7 +128,29 @@ pub unsafe fn kernel(
     alpha: f32,
     beta: f32,
 ) {
-    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
+    match mr {
+        0..=4 => kernel_rows::<4>(kc, a, a_step, b, c, rsc, mr, nr, alpha, beta),
+        5..=8 => kernel_rows::<8>(kc, a, a_step, b, c, rsc, mr, nr, alpha, beta),
+        _ => kernel_rows::<MR>(kc, a, a_step, b, c, rsc, mr, nr, alpha, beta),
+    }
+}
+
+/// [`kernel`] with `R` accumulator rows (`mr <= R <= MR`).
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn kernel_rows<const R: usize>(
+    kc: usize,
+    a: *const f32,
+    a_step: usize,
+    b: *const f32,
+    c: *mut f32,
+    rsc: usize,
+    mr: usize,
+    nr: usize,
+    alpha: f32,
+    beta: f32,
+) {
+    let mut acc = [[_mm512_setzero_ps(); 2]; R];
     for p in 0..kc {
         let b0 = _mm512_loadu_ps(b.add(p * NR));
         let b1 = _mm512_loadu_ps(b.add(p * NR + 16));
@@ -174,8 +202,8 @@ pub unsafe fn kernel_direct(
 /// when `beta == 0`.
 #[target_feature(enable = "avx512f")]
 #[inline]
-unsafe fn store(
-    acc: &[[__m512; 2]; MR],
+unsafe fn store<const R: usize>(
+    acc: &[[__m512; 2]; R],
     c: *mut f32,
     rsc: usize,
     mr: usize,

@@ -158,10 +158,10 @@ impl Gru {
         // rows, so a step's gates stay in cache from the products to the gate kernel.
         cache
             .w_ih_t
-            .pack(self.input, g, ps.value(self.weight_ih), Trans::Yes);
+            .pack_param(ps, self.weight_ih, self.input, g, Trans::Yes);
         cache
             .w_hh_t
-            .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
+            .pack_param(ps, self.weight_hh, h, g, Trans::Yes);
         let (packed_ih, packed, b_hh) = (&cache.w_ih_t, &cache.w_hh_t, ps.value(self.bias_hh));
         let din = self.input;
         let (gates, hproj, hp_all, h_all) = (
@@ -239,11 +239,11 @@ impl Gru {
         }
         // W_hh and W_ih are packed once for all T steps (dL/dh_{t-1} gets dh_gates_t · W_hh,
         // and dL/dx_t = dx_gates_t · W_ih is computed while dx_gates_t is still in cache).
-        cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
+        cache.w_hh.pack_param(ps, self.weight_hh, g, h, Trans::No);
         if dx.is_some() {
             cache
                 .w_ih
-                .pack(g, self.input, ps.value(self.weight_ih), Trans::No);
+                .pack_param(ps, self.weight_ih, g, self.input, Trans::No);
         }
         let (packed, packed_ih) = (&cache.w_hh, &cache.w_ih);
         let din = self.input;

@@ -44,4 +44,4 @@ pub use layernorm::LayerNorm;
 pub use linear::Linear;
 pub use lstm::{Lstm, LstmCache};
 pub use optim::{Adam, AdamConfig, LrSchedule};
-pub use params::{Init, ParamId, ParamStore};
+pub use params::{Init, ParamId, ParamStore, ValuesStamp};

@@ -247,10 +247,10 @@ impl Lstm {
         // rows, so a step's gates stay in cache from the products to the gate kernel.
         cache
             .w_ih_t
-            .pack(self.input, g, ps.value(self.weight_ih), Trans::Yes);
+            .pack_param(ps, self.weight_ih, self.input, g, Trans::Yes);
         cache
             .w_hh_t
-            .pack(h, g, ps.value(self.weight_hh), Trans::Yes);
+            .pack_param(ps, self.weight_hh, h, g, Trans::Yes);
         let (packed_ih, packed) = (&cache.w_ih_t, &cache.w_hh_t);
         let (gates, hp_all, cp_all) = (
             Shared::new(&mut cache.gates),
@@ -353,11 +353,11 @@ impl Lstm {
         }
         // W_hh and W_ih are packed once for all T steps (dL/dh_{t-1} = dgates_t · W_hh and
         // dL/dx_t = dgates_t · W_ih, the latter computed while dgates_t is still in cache).
-        cache.w_hh.pack(g, h, ps.value(self.weight_hh), Trans::No);
+        cache.w_hh.pack_param(ps, self.weight_hh, g, h, Trans::No);
         if dx.is_some() {
             cache
                 .w_ih
-                .pack(g, self.input, ps.value(self.weight_ih), Trans::No);
+                .pack_param(ps, self.weight_ih, g, self.input, Trans::No);
         }
         let (packed, packed_ih) = (&cache.w_hh, &cache.w_ih);
         let din = self.input;
@@ -416,16 +416,22 @@ impl Lstm {
     }
 }
 
+/// Cells whose packed weights a thread keeps between calls: a TD update's target passes
+/// read two (the agent's and the mixer's), acting reads one.
+const STEP_PACK_SLOTS: usize = 4;
+
 thread_local! {
-    /// `W_ihᵀ` and `W_hhᵀ` packed by the acting steps ([`Lstm::step`], [`crate::Gru::step`]);
-    /// kept to reuse the allocation.
-    static STEP_PACKS: std::cell::RefCell<(PackedB, PackedB)> =
-        std::cell::RefCell::new((PackedB::default(), PackedB::default()));
+    /// `(W_ihᵀ, W_hhᵀ)` packed by the acting steps and inference passes ([`Lstm::step`],
+    /// [`Lstm::infer_seq`], [`crate::Gru::step`]), most recently used first.
+    static STEP_PACKS: std::cell::RefCell<Vec<(PackedB, PackedB)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Packs `W_ihᵀ [in, g]` and `W_hhᵀ [hidden, g]` of a recurrent cell (`ids = [weight_ih,
-/// weight_hh]`, `g` gate columns) into this thread's reusable buffers and runs `f` on them:
-/// the shared preamble of the LSTM and GRU acting steps.
+/// weight_hh]`, `g` gate columns) and runs `f` on them: the shared preamble of the LSTM and GRU
+/// acting steps and inference passes. The packs of the last [`STEP_PACK_SLOTS`] cells stay in
+/// this thread, and a cell whose weights have not been written since it was packed
+/// ([`PackedB::pack_param`]) is not packed again.
 pub(crate) fn with_step_packs<R>(
     ps: &ParamStore,
     ids: [ParamId; 2],
@@ -436,9 +442,19 @@ pub(crate) fn with_step_packs<R>(
 ) -> R {
     STEP_PACKS.with(|cell| {
         let mut packs = cell.borrow_mut();
-        let (p_ih, p_hh) = &mut *packs;
-        p_ih.pack(input, g, ps.value(ids[0]), Trans::Yes);
-        p_hh.pack(hidden, g, ps.value(ids[1]), Trans::Yes);
+        let hit = packs.iter().position(|(p_ih, p_hh)| {
+            p_ih.holds(ps, ids[0], Trans::Yes) && p_hh.holds(ps, ids[1], Trans::Yes)
+        });
+        match hit {
+            Some(i) => packs[..=i].rotate_right(1),
+            None if packs.len() < STEP_PACK_SLOTS => {
+                packs.insert(0, (PackedB::default(), PackedB::default()))
+            }
+            None => packs.rotate_right(1),
+        }
+        let (p_ih, p_hh) = &mut packs[0];
+        p_ih.pack_param(ps, ids[0], input, g, Trans::Yes);
+        p_hh.pack_param(ps, ids[1], hidden, g, Trans::Yes);
         f(p_ih, p_hh)
     })
 }

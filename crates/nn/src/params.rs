@@ -40,18 +40,76 @@ struct Entry {
 }
 
 /// Named `f32` parameters and their gradients, stored flat in registration order.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug)]
 pub struct ParamStore {
     entries: Vec<Entry>,
     by_name: HashMap<String, usize>,
     values: Vec<f32>,
     grads: Vec<f32>,
+    /// Which values these are: see [`ValuesStamp`].
+    stamp: ValuesStamp,
+}
+
+/// Names one state of a store's values: a process-unique id of the store (a clone gets a new
+/// one) and how many times its values have been handed out for writing. Every method that can
+/// change a value moves the stamp, so two equal stamps mean the same values and anything
+/// derived from them (the packed weights of [`crate::gemm::PackedB::pack_param`]) is still
+/// valid. Gradients do not move it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ValuesStamp {
+    store: u64,
+    generation: u64,
+}
+
+impl ValuesStamp {
+    fn fresh() -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Self {
+            store: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            generation: 0,
+        }
+    }
+}
+
+impl Default for ParamStore {
+    fn default() -> Self {
+        Self {
+            entries: Vec::new(),
+            by_name: HashMap::new(),
+            values: Vec::new(),
+            grads: Vec::new(),
+            stamp: ValuesStamp::fresh(),
+        }
+    }
+}
+
+impl Clone for ParamStore {
+    fn clone(&self) -> Self {
+        Self {
+            entries: self.entries.clone(),
+            by_name: self.by_name.clone(),
+            values: self.values.clone(),
+            grads: self.grads.clone(),
+            stamp: ValuesStamp::fresh(),
+        }
+    }
 }
 
 impl ParamStore {
     /// An empty store.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The current state of the values (see [`ValuesStamp`]).
+    pub fn stamp(&self) -> ValuesStamp {
+        self.stamp
+    }
+
+    /// Marks the values as (possibly) changed: called by every method that lends them out
+    /// mutably or writes them.
+    fn touch(&mut self) {
+        self.stamp.generation += 1;
     }
 
     /// Registers a parameter `name` of `shape`, initialised with `init` drawn from `rng`.
@@ -67,6 +125,7 @@ impl ParamStore {
         }
         let len: usize = shape.iter().product();
         let offset = self.values.len();
+        self.touch();
         match init {
             Init::Zeros => self.values.resize(offset + len, 0.0),
             Init::Constant(c) => self.values.resize(offset + len, c),
@@ -146,6 +205,7 @@ impl ParamStore {
 
     /// Mutable values of one parameter.
     pub fn value_mut(&mut self, id: ParamId) -> &mut [f32] {
+        self.touch();
         let r = self.range(id);
         &mut self.values[r]
     }
@@ -176,6 +236,7 @@ impl ParamStore {
 
     /// All values, flat and mutable.
     pub fn values_mut(&mut self) -> &mut [f32] {
+        self.touch();
         &mut self.values
     }
 
@@ -191,6 +252,7 @@ impl ParamStore {
 
     /// Values and gradients together (for optimisers).
     pub fn values_and_grads_mut(&mut self) -> (&mut [f32], &mut [f32]) {
+        self.touch();
         (&mut self.values, &mut self.grads)
     }
 
@@ -253,6 +315,7 @@ impl ParamStore {
     /// Hard target update: copies every value of `source` into `self` (layouts must match).
     pub fn copy_values_from(&mut self, source: &ParamStore) -> Result<()> {
         self.check_layout(source)?;
+        self.touch();
         self.values.copy_from_slice(&source.values);
         Ok(())
     }
@@ -265,6 +328,7 @@ impl ParamStore {
                 "tau {tau} must be in [0, 1]"
             )));
         }
+        self.touch();
         for (t, s) in self.values.iter_mut().zip(&source.values) {
             *t += tau * (*s - *t);
         }
