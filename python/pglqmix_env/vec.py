@@ -108,9 +108,10 @@ class VecEnv:
         return self.obs, self.state, self.avail, self.reward, self.terminated, self.truncated
 
     def random_actions(self, rng: np.random.Generator) -> np.ndarray:
-        """Uniformly random available actions ``[B, N]`` int64 (one draw per agent)."""
-        scores = rng.random(self.avail.shape, dtype=np.float32) + self.avail
-        return scores.argmax(axis=-1)
+        """Uniformly random available actions ``[B, N]`` int64 (one draw per agent), sampled
+        in Rust from one 64-bit seed drawn from ``rng``: the same ``rng`` state gives the
+        same actions."""
+        return self._core.random_actions(int(rng.integers(0, 2**63)))
 
     def obs_layout(self) -> dict:
         """Offsets of the observation fields by name (docs/ENV.md, "Observation")."""

@@ -9,6 +9,8 @@ use pgl_env::{Action, BatchEnv, EnvConfig, SuiteRef, TrajectoryFile, N_TERMS};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::actions::read_actions;
 use crate::config::{env_config, parse_keyed};
@@ -218,6 +220,35 @@ impl BatchCore {
         py.detach(|| batch.step(acts)).map_err(|e| env_err(&e))?;
         self.copy_all(py)?;
         self.copy_finals(py)
+    }
+
+    /// Uniformly random available actions `[B, N]` int64 for the current step: for each
+    /// agent, the k-th of its available actions with k uniform, drawn from a ChaCha8 stream
+    /// seeded with `seed`. One pass over the masks, no NumPy temporaries.
+    fn random_actions<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
+        let (b, n, na) = (self.batch.n_envs(), self.batch.n_agents(), Action::COUNT);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let actions: Vec<i64> = self.batch.avail()[..b * n * na]
+            .chunks_exact(na)
+            .map(|row| {
+                let count = row.iter().filter(|&&a| a > 0.5).count();
+                // Every row allows at least "stay"; an empty one (never produced) stays.
+                if count == 0 {
+                    return Action::Stay.index() as i64;
+                }
+                let k = rng.gen_range(0..count);
+                row.iter()
+                    .enumerate()
+                    .filter(|(_, &a)| a > 0.5)
+                    .nth(k)
+                    .map_or(Action::Stay.index(), |(i, _)| i) as i64
+            })
+            .collect();
+        PyArray1::from_vec(py, actions).reshape([b, n])
     }
 
     /// Restarts every environment (train mode: new pool instances; eval: the same ones).

@@ -61,6 +61,26 @@ def test_random_actions_are_available_and_episodes_finish():
     assert ended == len(v.drain_episodes()) >= 16
 
 
+def test_random_actions_are_uniform_over_the_available_ones_and_follow_the_rng():
+    v = pe.VecEnv(64, seed=5)
+    a1 = v.random_actions(np.random.default_rng(11))
+    a2 = v.random_actions(np.random.default_rng(11))
+    assert a1.dtype == np.int64 and a1.shape == (64, 4)
+    assert (a1 == a2).all()
+    rng = np.random.default_rng(12)
+    draws = 700
+    counts = np.zeros((64, 4, 7))
+    for _ in range(draws):
+        counts += np.eye(7)[v.random_actions(rng)]
+    avail = v.avail.astype(bool)
+    assert (counts[~avail] == 0).all()
+    expected = draws / avail.sum(axis=-1, keepdims=True)
+    # Each available action about draws / (its agent's available count) times (>= 100 here,
+    # so +-50% is beyond 5 standard deviations).
+    ratio = (counts / expected)[avail]
+    assert ratio.min() > 0.5 and ratio.max() < 1.5, (ratio.min(), ratio.max())
+
+
 def test_same_seed_same_numbers():
     def run(seed):
         v = pe.VecEnv(4, seed=seed)
