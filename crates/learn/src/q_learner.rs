@@ -21,6 +21,7 @@
 
 use pgl_nn::heads::{td_loss, TdLoss};
 use pgl_nn::optim::{Adam, AdamConfig};
+use pgl_nn::par::join;
 use pgl_nn::{ParamId, ParamStore};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -248,17 +249,15 @@ impl QLearner {
         let m = b * n;
         let a = N_ACTIONS;
         let t1 = t + 1;
-        let out =
-            self.online
-                .agent
-                .forward_seq(&self.params, t1, m, &batch.obs, &mut self.cache)?;
-        let tout = self.target_net.agent.infer_seq(
-            &self.target,
-            t1,
-            m,
-            &batch.obs,
-            &mut self.target_cache,
-        )?;
+        // The online and target passes share nothing: side by side, a thread each.
+        let (online, params, cache) = (&self.online.agent, &self.params, &mut self.cache);
+        let (target, tparams, tcache) =
+            (&self.target_net.agent, &self.target, &mut self.target_cache);
+        let (out, tout) = join(
+            || online.forward_seq(params, t1, m, &batch.obs, cache),
+            || target.infer_seq(tparams, t1, m, &batch.obs, tcache),
+        );
+        let (out, tout) = (out?, tout?);
         let h = self.online.agent.hidden_dim();
 
         // Chosen utilities q_t [T, B, N] and double-Q target utilities q'_{t+1} [T+1, B, N].
@@ -286,28 +285,30 @@ impl QLearner {
             }
         }
         let sd = s.state_dim;
-        let q_tot = self.online.mixer.forward(
-            &self.params,
-            &MixInput {
-                t,
-                b,
-                q: &q_taken,
-                hidden: &out.hidden[..t * m * h],
-                state: &batch.state[..t * b * sd],
+        let (mixer, tmixer) = (&mut self.online.mixer, &mut self.target_net.mixer);
+        let (q_tot, tq_tot) = join(
+            || {
+                let input = MixInput {
+                    t,
+                    b,
+                    q: &q_taken,
+                    hidden: &out.hidden[..t * m * h],
+                    state: &batch.state[..t * b * sd],
+                };
+                mixer.forward(params, &input, true)
             },
-            true,
-        )?;
-        let tq_tot = self.target_net.mixer.forward(
-            &self.target,
-            &MixInput {
-                t: t1,
-                b,
-                q: &q_next,
-                hidden: &tout.hidden,
-                state: &batch.state,
+            || {
+                let input = MixInput {
+                    t: t1,
+                    b,
+                    q: &q_next,
+                    hidden: &tout.hidden,
+                    state: &batch.state,
+                };
+                tmixer.forward(tparams, &input, false)
             },
-            false,
-        )?;
+        );
+        let (q_tot, tq_tot) = (q_tot?, tq_tot?);
         let y: Vec<f32> = (0..t * b)
             .map(|k| batch.reward[k] + self.gamma * batch.not_done[k] * tq_tot[b + k])
             .collect();

@@ -35,34 +35,50 @@ pub struct Mat {
 /// `[kc, NR]`, zero-padding the last panel.
 ///
 /// # Safety
-/// `b` must address a valid `(p0+kc) × n` matrix and `dst` hold `ceil(n/NR)·NR·kc` floats.
+/// AVX-512F available; `b` must address a valid `(p0+kc) × n` matrix and `dst` hold
+/// `ceil(n/NR)·NR·kc` floats.
+#[target_feature(enable = "avx512f")]
 pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
     let panels = n.div_ceil(NR);
+    if b.cs == 1 {
+        // Row-major B (the activations of a weight gradient, k deep): each depth's row is read
+        // once, contiguously, and dealt to the panels as masked 16-lane copies.
+        assert!(dst.len() >= panels * NR * kc);
+        let d = dst.as_mut_ptr();
+        let mask = |cols: usize| -> __mmask16 {
+            if cols >= 16 {
+                0xFFFF
+            } else {
+                ((1u32 << cols) - 1) as u16
+            }
+        };
+        for p in 0..kc {
+            let src = b.ptr.add((p0 + p) * b.rs);
+            for jp in 0..panels {
+                let j0 = jp * NR;
+                let nr = NR.min(n - j0);
+                let (m0, m1) = (mask(nr), mask(nr.saturating_sub(16)));
+                let o = d.add(jp * NR * kc + p * NR);
+                _mm512_storeu_ps(o, _mm512_maskz_loadu_ps(m0, src.add(j0)));
+                _mm512_storeu_ps(o.add(16), _mm512_maskz_loadu_ps(m1, src.add(j0 + 16)));
+            }
+        }
+        return;
+    }
     for jp in 0..panels {
         let j0 = jp * NR;
         let nr = NR.min(n - j0);
         let out = &mut dst[jp * NR * kc..(jp + 1) * NR * kc];
-        if b.cs == 1 {
+        // Transposed B (a weight `[n, k]` used as `Wᵀ`): read each stored row contiguously and
+        // scatter into the panel, which is small enough (kc·NR floats) to stay in L1; the
+        // other order gathered 32 cache lines per depth step.
+        if nr < NR {
+            out.fill(0.0);
+        }
+        for j in 0..nr {
+            let src = b.ptr.add(p0 * b.rs + (j0 + j) * b.cs);
             for p in 0..kc {
-                let row = &mut out[p * NR..(p + 1) * NR];
-                let src = b.ptr.add((p0 + p) * b.rs + j0);
-                // A plain loop: `copy_nonoverlapping` of 32 floats becomes a memmove call.
-                for (j, r) in row.iter_mut().enumerate() {
-                    *r = if j < nr { *src.add(j) } else { 0.0 };
-                }
-            }
-        } else {
-            // Transposed B (a weight `[n, k]` used as `Wᵀ`): read each stored row contiguously
-            // and scatter into the panel, which is small enough (kc·NR floats) to stay in L1;
-            // the other order gathered 32 cache lines per depth step.
-            if nr < NR {
-                out.fill(0.0);
-            }
-            for j in 0..nr {
-                let src = b.ptr.add(p0 * b.rs + (j0 + j) * b.cs);
-                for p in 0..kc {
-                    out[p * NR + j] = *src.add(p * b.rs);
-                }
+                out[p * NR + j] = *src.add(p * b.rs);
             }
         }
     }
@@ -71,33 +87,44 @@ pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
 /// Packs rows `i0..i0+mc` × depth `p0..p0+kc` of A into `ceil(mc/MR)` micro-panels `[kc, MR]`.
 ///
 /// # Safety
-/// `a` must address a valid matrix covering the block; `dst` must hold `ceil(mc/MR)·MR·kc` floats.
+/// AVX-512F available; `a` must address a valid matrix covering the block; `dst` must hold
+/// `ceil(mc/MR)·MR·kc` floats.
+#[target_feature(enable = "avx512f")]
 pub unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &mut [f32]) {
     let panels = mc.div_ceil(MR);
+    if a.rs == 1 {
+        // Transposed A (a weight gradient's `dYᵀ`, rows a whole row of dY apart): read each
+        // depth's `mc` values once, contiguously, and deal them to the panels. Panel by panel,
+        // the same rows were walked once per panel, which left the packing memory-bound (39% of
+        // a deep `dYᵀ·X`).
+        assert!(dst.len() >= panels * MR * kc);
+        let d = dst.as_mut_ptr();
+        let last = mc - (panels - 1) * MR;
+        let tail: __mmask16 = ((1u32 << last) - 1) as u16;
+        let full: __mmask16 = ((1u32 << MR) - 1) as u16;
+        for p in 0..kc {
+            let src = a.ptr.add(i0 + (p0 + p) * a.cs);
+            for ip in 0..panels {
+                let m = if ip + 1 == panels { tail } else { full };
+                let v = _mm512_maskz_loadu_ps(m, src.add(ip * MR));
+                _mm512_mask_storeu_ps(d.add(ip * MR * kc + p * MR), full, v);
+            }
+        }
+        return;
+    }
     for ip in 0..panels {
         let r0 = i0 + ip * MR;
         let mr = MR.min(i0 + mc - r0);
         let out = &mut dst[ip * MR * kc..(ip + 1) * MR * kc];
-        if a.rs == 1 {
-            // Transposed A: the MR rows of one depth are contiguous.
-            for p in 0..kc {
-                let src = a.ptr.add(r0 + (p0 + p) * a.cs);
-                let o = &mut out[p * MR..(p + 1) * MR];
-                for (i, v) in o.iter_mut().enumerate() {
-                    *v = if i < mr { *src.add(i) } else { 0.0 };
+        for i in 0..MR {
+            if i < mr {
+                let src = a.ptr.add((r0 + i) * a.rs + p0 * a.cs);
+                for p in 0..kc {
+                    out[p * MR + i] = *src.add(p * a.cs);
                 }
-            }
-        } else {
-            for i in 0..MR {
-                if i < mr {
-                    let src = a.ptr.add((r0 + i) * a.rs + p0 * a.cs);
-                    for p in 0..kc {
-                        out[p * MR + i] = *src.add(p * a.cs);
-                    }
-                } else {
-                    for p in 0..kc {
-                        out[p * MR + i] = 0.0;
-                    }
+            } else {
+                for p in 0..kc {
+                    out[p * MR + i] = 0.0;
                 }
             }
         }

@@ -30,7 +30,7 @@ pub mod linear;
 pub mod lstm;
 mod lstm_infer;
 pub mod optim;
-mod par;
+pub mod par;
 pub mod params;
 pub mod policy;
 pub mod reference;

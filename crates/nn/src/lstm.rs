@@ -149,7 +149,18 @@ pub(crate) fn accumulate_cell_grads(
         ps.grad_mut(weight_hh),
     );
     add_column_sums(dx_gates, g, ps.grad_mut(bias_ih));
-    add_column_sums(dh_gates, g, ps.grad_mut(bias_hh));
+    let same_gates = std::ptr::eq(dx_gates, dh_gates);
+    if same_gates && same_bits(ps.grad(bias_ih), ps.grad(bias_hh)) {
+        // The LSTM's two bias gradients receive the same sums from the same start: the second
+        // is a copy of the first, bit for bit, without a second pass over `[rows, 4H]`.
+        ps.copy_grad(bias_ih, bias_hh);
+    } else {
+        add_column_sums(dh_gates, g, ps.grad_mut(bias_hh));
+    }
+}
+
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 impl Lstm {

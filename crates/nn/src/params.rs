@@ -221,6 +221,13 @@ impl ParamStore {
         &mut self.grads[r]
     }
 
+    /// Copies the gradient of `from` onto that of `to` (same length; panics otherwise).
+    pub fn copy_grad(&mut self, from: ParamId, to: ParamId) {
+        let (rf, rt) = (self.range(from), self.range(to));
+        assert_eq!(rf.len(), rt.len(), "copy_grad: lengths differ");
+        self.grads.copy_within(rf, rt.start);
+    }
+
     /// The value of one parameter and the gradient of another (or the same) at once: what a
     /// backward pass needs (read the weight, accumulate into a gradient).
     pub fn value_and_grad_mut(&mut self, value: ParamId, grad: ParamId) -> (&[f32], &mut [f32]) {

@@ -7,6 +7,7 @@
 //! by global norm separately (rMAPPO's `r_mappo.py` update, written out).
 
 use pgl_nn::heads::{gather, gather_backward};
+use pgl_nn::par::join;
 use pgl_nn::policy::{
     categorical_entropy, clipped_huber_value_loss, masked_log_softmax, masked_log_softmax_backward,
     ppo_clip_loss,
@@ -224,85 +225,25 @@ impl MappoLearner {
 
     /// Actor and critic losses of one minibatch with their gradients in the stores (after
     /// `zero_grad`), before clipping. Returns (policy loss incl. entropy term, value loss,
-    /// mean entropy, clip fraction).
+    /// mean entropy, clip fraction). The two networks share nothing, so their passes run side
+    /// by side (`pgl_nn::par::join`), with the bits of running them in turn.
     fn losses_and_grads(
         &mut self,
         ch: &Chunks,
         l: usize,
     ) -> Result<(f32, f32, f32, f32), LearnError> {
-        let n = l * ch.k;
-        let a = N_ACTIONS;
-        // Actor: clipped surrogate + entropy bonus over active agents.
-        self.actor_ps.zero_grad();
-        let mut cache = NetCache::default();
-        self.actor.forward_seq(
-            &self.actor_ps,
-            l,
-            ch.k,
-            &ch.actor_in,
-            &ch.actor_h,
-            &ch.actor_c,
-            &ch.mask,
-            &mut cache,
-        )?;
-        let mut lp = vec![0.0; n * a];
-        masked_log_softmax(&cache.out, a, Some(&ch.avail), &mut lp)?;
-        let mut chosen = vec![0.0; n];
-        gather(&lp, a, &ch.actions, &mut chosen)?;
-        let mut dchosen = vec![0.0; n];
-        let (ploss, clip_frac) = ppo_clip_loss(
-            &chosen,
-            &ch.logp,
-            &ch.adv,
-            &ch.active,
-            self.cfg.clip,
-            &mut dchosen,
-        )?;
-        let mut dlp = vec![0.0; n * a];
-        gather_backward(&dchosen, a, &ch.actions, &mut dlp)?;
-        let mut dz = vec![0.0; n * a];
-        masked_log_softmax_backward(&lp, a, &dlp, &mut dz)?;
-        let msum: f32 = ch.active.iter().sum();
-        let inv = if msum > 0.0 { 1.0 / msum } else { 0.0 };
-        let w: Vec<f32> = ch
-            .active
-            .iter()
-            .map(|m| -self.cfg.entropy_coef * m * inv)
-            .collect();
-        let mut h = vec![0.0; n];
-        categorical_entropy(&lp, a, &mut h, Some((&w, &mut dz)))?;
-        let ent = h.iter().zip(&ch.active).map(|(h, m)| h * m).sum::<f32>() * inv;
-        self.actor
-            .backward_seq(&mut self.actor_ps, &dz, &mut cache)?;
-
-        // Critic: clipped Huber loss against the (normalised) returns.
-        self.critic_ps.zero_grad();
-        self.critic.forward_seq(
-            &self.critic_ps,
-            l,
-            ch.k,
-            &ch.critic_in,
-            &ch.critic_h,
-            &ch.critic_c,
-            &ch.mask,
-            &mut cache,
-        )?;
-        let mut dv = vec![0.0; n];
-        let vloss = clipped_huber_value_loss(
-            &cache.out,
-            &ch.values,
-            &ch.ret,
-            &vec![1.0; n],
-            self.cfg.clip,
-            self.cfg.huber_delta,
-            &mut dv,
-        )?;
-        dv.iter_mut().for_each(|d| *d *= self.cfg.value_loss_coef);
-        self.critic
-            .backward_seq(&mut self.critic_ps, &dv, &mut cache)?;
+        let cfg = &self.cfg;
+        let (actor, actor_ps) = (&self.actor, &mut self.actor_ps);
+        let (critic, critic_ps) = (&self.critic, &mut self.critic_ps);
+        let (policy, value) = join(
+            || actor_loss_and_grads(actor, actor_ps, cfg, ch, l),
+            || critic_loss_and_grads(critic, critic_ps, cfg, ch, l),
+        );
+        let (ploss, ent, clip_frac) = policy?;
+        let vloss = value?;
         Ok((
-            ploss - self.cfg.entropy_coef * ent,
-            self.cfg.value_loss_coef * vloss,
+            ploss - cfg.entropy_coef * ent,
+            cfg.value_loss_coef * vloss,
             ent,
             clip_frac,
         ))
@@ -375,6 +316,97 @@ pub fn sample_actions(
         logp.push(row[a]);
     }
     Ok(())
+}
+
+/// Actor: clipped surrogate + entropy bonus over active agents, gradients into `ps` (zeroed
+/// first). Returns (surrogate loss, mean entropy, clip fraction).
+fn actor_loss_and_grads(
+    actor: &RecurrentNet,
+    ps: &mut ParamStore,
+    cfg: &MappoConfig,
+    ch: &Chunks,
+    l: usize,
+) -> Result<(f32, f32, f32), LearnError> {
+    let n = l * ch.k;
+    let a = N_ACTIONS;
+    ps.zero_grad();
+    let mut cache = NetCache::default();
+    actor.forward_seq(
+        ps,
+        l,
+        ch.k,
+        &ch.actor_in,
+        &ch.actor_h,
+        &ch.actor_c,
+        &ch.mask,
+        &mut cache,
+    )?;
+    let mut lp = vec![0.0; n * a];
+    masked_log_softmax(&cache.out, a, Some(&ch.avail), &mut lp)?;
+    let mut chosen = vec![0.0; n];
+    gather(&lp, a, &ch.actions, &mut chosen)?;
+    let mut dchosen = vec![0.0; n];
+    let (ploss, clip_frac) = ppo_clip_loss(
+        &chosen,
+        &ch.logp,
+        &ch.adv,
+        &ch.active,
+        cfg.clip,
+        &mut dchosen,
+    )?;
+    let mut dlp = vec![0.0; n * a];
+    gather_backward(&dchosen, a, &ch.actions, &mut dlp)?;
+    let mut dz = vec![0.0; n * a];
+    masked_log_softmax_backward(&lp, a, &dlp, &mut dz)?;
+    let msum: f32 = ch.active.iter().sum();
+    let inv = if msum > 0.0 { 1.0 / msum } else { 0.0 };
+    let w: Vec<f32> = ch
+        .active
+        .iter()
+        .map(|m| -cfg.entropy_coef * m * inv)
+        .collect();
+    let mut h = vec![0.0; n];
+    categorical_entropy(&lp, a, &mut h, Some((&w, &mut dz)))?;
+    let ent = h.iter().zip(&ch.active).map(|(h, m)| h * m).sum::<f32>() * inv;
+    actor.backward_seq(ps, &dz, &mut cache)?;
+    Ok((ploss, ent, clip_frac))
+}
+
+/// Critic: clipped Huber loss against the (normalised) returns, gradients (scaled by the value
+/// loss coefficient) into `ps` (zeroed first). Returns the unscaled loss.
+fn critic_loss_and_grads(
+    critic: &RecurrentNet,
+    ps: &mut ParamStore,
+    cfg: &MappoConfig,
+    ch: &Chunks,
+    l: usize,
+) -> Result<f32, LearnError> {
+    let n = l * ch.k;
+    ps.zero_grad();
+    let mut cache = NetCache::default();
+    critic.forward_seq(
+        ps,
+        l,
+        ch.k,
+        &ch.critic_in,
+        &ch.critic_h,
+        &ch.critic_c,
+        &ch.mask,
+        &mut cache,
+    )?;
+    let mut dv = vec![0.0; n];
+    let vloss = clipped_huber_value_loss(
+        &cache.out,
+        &ch.values,
+        &ch.ret,
+        &vec![1.0; n],
+        cfg.clip,
+        cfg.huber_delta,
+        &mut dv,
+    )?;
+    dv.iter_mut().for_each(|d| *d *= cfg.value_loss_coef);
+    critic.backward_seq(ps, &dv, &mut cache)?;
+    Ok(vloss)
 }
 
 #[cfg(test)]

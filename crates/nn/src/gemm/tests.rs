@@ -1,0 +1,262 @@
+use super::*;
+
+fn naive(m: usize, k: usize, n: usize, a: &[f32], ta: Trans, b: &[f32], tb: Trans) -> Vec<f32> {
+    let mut c = vec![0.0; m * n];
+    for i in 0..m {
+        for j in 0..n {
+            let mut s = 0.0;
+            for p in 0..k {
+                let av = if ta == Trans::No {
+                    a[i * k + p]
+                } else {
+                    a[p * m + i]
+                };
+                let bv = if tb == Trans::No {
+                    b[p * n + j]
+                } else {
+                    b[j * k + p]
+                };
+                s += av * bv;
+            }
+            c[i * n + j] = s;
+        }
+    }
+    c
+}
+
+/// Shapes around every blocking edge: m across MR/MC multiples, n across the 16/32 column
+/// masks and the narrow-output fallback, k across the depth block.
+#[test]
+fn every_path_matches_naive_product() {
+    let shapes = [
+        (5, 7, 3),
+        (1, 1, 16),
+        (13, 9, 17),
+        (12, 256, 32),
+        (25, 257, 33),
+        (121, 300, 48),
+        (130, 64, 512),
+        (64, 520, 40),
+        // A narrow weight gradient over a deep k (the single-threaded Aᵀ·B path).
+        (7, 3001, 40),
+    ];
+    for &(m, k, n) in &shapes {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        for ta in [Trans::No, Trans::Yes] {
+            for tb in [Trans::No, Trans::Yes] {
+                let want = naive(m, k, n, &a, ta, &b, tb);
+                let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+                for beta in [0.0f32, 0.5] {
+                    let init: Vec<f32> = (0..m * n).map(|i| (i % 5) as f32).collect();
+                    let mut c = init.clone();
+                    sgemm(m, k, n, 1.5, &a, ta, &b, tb, beta, &mut c);
+                    let mut cp = if beta == 0.0 {
+                        vec![f32::NAN; m * n]
+                    } else {
+                        init.clone()
+                    };
+                    let mut pb = PackedB::default();
+                    pb.pack(k, n, &b, tb);
+                    sgemm_packed(m, 1.5, &a, ta, &pb, beta, &mut cp);
+                    for i in 0..m * n {
+                        let w = 1.5 * want[i] + beta * init[i];
+                        assert!(
+                            (c[i] - w).abs() < tol,
+                            "{m}x{k}x{n} {ta:?} {tb:?}: {} vs {w}",
+                            c[i]
+                        );
+                        assert!((cp[i] - w).abs() < tol, "packed {m}x{k}x{n} {ta:?} {tb:?}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Each output row is the same k-ordered sum whether it is computed in a full 12-row tile
+/// or in a 4- or 8-row tail tile: the first rows of a product over 1..=25 rows have the
+/// bits of those rows in a product over 36 rows (row-major A read in place, its packed
+/// tail, a prepacked B; k below and across the depth block).
+/// The weight gradients `dYᵀ·X` left matrixmultiply for our kernel; both sum each element
+/// over the same KC-deep blocks with one FMA chain per block, so training runs keep their bits.
+#[cfg(all(target_arch = "x86_64", feature = "mm-avx512"))]
+#[test]
+fn weight_gradients_have_matrixmultiplys_bits() {
+    if !uses_avx512() {
+        eprintln!("skipped: no AVX-512 on this CPU, the weight gradients run matrixmultiply");
+        return;
+    }
+    // Row and column tails of every kind, one to many depth blocks.
+    for &(m, k, n) in &[
+        (16, 5, 16),
+        (29, 700, 47),
+        (128, 3264, 80),
+        (512, 1100, 128),
+    ] {
+        let a: Vec<f32> = (0..k * m).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let init: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32 * 0.3 - 1.0).collect();
+        for beta in [0.0f32, 1.0] {
+            let mut ours = init.clone();
+            sgemm(m, k, n, 1.0, &a, Trans::Yes, &b, Trans::No, beta, &mut ours);
+            let mut theirs = init.clone();
+            mm_sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                &a,
+                Trans::Yes,
+                &b,
+                Trans::No,
+                beta,
+                &mut theirs,
+            );
+            let same = ours
+                .iter()
+                .zip(&theirs)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(
+                same,
+                "{m}x{k}x{n} beta {beta}: bits differ from matrixmultiply"
+            );
+        }
+    }
+}
+
+#[test]
+fn rows_have_the_same_bits_whatever_the_row_count() {
+    for &(k, n) in &[(9, 17), (128, 512), (300, 48)] {
+        let big = 36;
+        let a: Vec<f32> = (0..big * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut pb = PackedB::default();
+        pb.pack(k, n, &b, Trans::Yes);
+        let mut full = vec![0.0; big * n];
+        sgemm(
+            big,
+            k,
+            n,
+            1.0,
+            &a,
+            Trans::No,
+            &b,
+            Trans::Yes,
+            0.0,
+            &mut full,
+        );
+        let mut full_packed = vec![0.0; big * n];
+        sgemm_packed(big, 1.0, &a, Trans::No, &pb, 0.0, &mut full_packed);
+        assert_eq!(full, full_packed);
+        for m in 1..=25 {
+            let mut c = vec![0.0; m * n];
+            sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                &a[..m * k],
+                Trans::No,
+                &b,
+                Trans::Yes,
+                0.0,
+                &mut c,
+            );
+            assert_eq!(c, full[..m * n], "{m} rows, k = {k}, n = {n}");
+            let mut cp = vec![0.0; m * n];
+            sgemm_packed(m, 1.0, &a[..m * k], Trans::No, &pb, 0.0, &mut cp);
+            assert_eq!(cp, full[..m * n], "packed, {m} rows, k = {k}, n = {n}");
+        }
+    }
+}
+
+/// A parameter packed with [`PackedB::pack_param`] is packed again after any write to its
+/// store, and a clone of the store never shares the packs of the original.
+#[test]
+fn packed_parameters_follow_every_write() {
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+    let mut ps = ParamStore::new();
+    let (k, n) = (40, 64);
+    let w = ps
+        .add("w", &[n, k], crate::Init::Uniform(1.0), &mut rng)
+        .unwrap();
+    let x: Vec<f32> = (0..5 * k).map(|i| (i as f32 * 0.3).sin()).collect();
+    let product = |ps: &ParamStore, pb: &mut PackedB| {
+        pb.pack_param(ps, w, k, n, Trans::Yes);
+        let mut c = vec![0.0; 5 * n];
+        sgemm_packed(5, 1.0, &x, Trans::No, pb, 0.0, &mut c);
+        c
+    };
+    let fresh = |ps: &ParamStore| {
+        let mut c = vec![0.0; 5 * n];
+        sgemm(
+            5,
+            k,
+            n,
+            1.0,
+            &x,
+            Trans::No,
+            ps.value(w),
+            Trans::Yes,
+            0.0,
+            &mut c,
+        );
+        c
+    };
+    let mut pb = PackedB::default();
+    assert_eq!(product(&ps, &mut pb), fresh(&ps));
+    let before = ps.stamp();
+    ps.grad_mut(w).fill(1.0);
+    ps.zero_grad();
+    assert_eq!(ps.stamp(), before, "gradients do not move the stamp");
+    assert!(pb.holds(&ps, w, Trans::Yes));
+    let writes: [&dyn Fn(&mut ParamStore); 5] = [
+        &|p| p.value_mut(w)[0] += 1.0,
+        &|p| p.values_mut()[3] -= 2.0,
+        &|p| p.values_and_grads_mut().0[7] *= 0.5,
+        &|p| {
+            let mut other = p.clone();
+            other.values_mut().iter_mut().for_each(|v| *v *= 0.9);
+            p.soft_update_from(&other, 0.5).unwrap();
+        },
+        &|p| {
+            let mut other = p.clone();
+            other.values_mut().iter_mut().for_each(|v| *v += 0.25);
+            p.copy_values_from(&other).unwrap();
+        },
+    ];
+    for write in writes {
+        let before = ps.stamp();
+        write(&mut ps);
+        assert_ne!(ps.stamp(), before);
+        assert!(!pb.holds(&ps, w, Trans::Yes));
+        assert_eq!(product(&ps, &mut pb), fresh(&ps));
+    }
+    let mut copy = ps.clone();
+    assert_ne!(copy.stamp(), ps.stamp());
+    assert!(!pb.holds(&copy, w, Trans::Yes));
+    copy.value_mut(w).fill(0.5);
+    assert_eq!(product(&copy, &mut pb), fresh(&copy));
+    assert_eq!(product(&ps, &mut pb), fresh(&ps));
+    // A plain pack forgets the parameter it held.
+    pb.pack(k, n, copy.value(w), Trans::Yes);
+    assert!(!pb.holds(&copy, w, Trans::Yes));
+}
+
+#[test]
+fn all_transpose_combinations_match_naive_product() {
+    let (m, k, n) = (5, 7, 3);
+    let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+    let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+    for ta in [Trans::No, Trans::Yes] {
+        for tb in [Trans::No, Trans::Yes] {
+            let want = naive(m, k, n, &a, ta, &b, tb);
+            let mut c = vec![1.0; m * n];
+            sgemm(m, k, n, 1.0, &a, ta, &b, tb, 0.5, &mut c);
+            for (x, w) in c.iter().zip(&want) {
+                assert!((x - (w + 0.5)).abs() < 1e-5, "{ta:?} {tb:?}: {x} vs {w}");
+            }
+        }
+    }
+}
