@@ -4,7 +4,7 @@
 //! over a few steps on a fixed batch; the acting step returns valid actions and moves the state.
 //!
 //! Run: `CARGO_TARGET_DIR=... cargo bench -p pgl-nn --bench reference -- --warm-up-time 1 --measurement-time 3`
-//! (threads: `MATMUL_NUM_THREADS`, default the physical core count).
+//! (threads: `PGL_NN_THREADS`, default the available parallelism).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use pgl_nn::reference::{

@@ -8,7 +8,8 @@
 //! of B on the thread that uses it. Narrow outputs `A·Wᵀ` with n < 16 (Q heads, mixer weights)
 //! run as vectorised dot products, and the weight gradients of such narrow layers (`Aᵀ·B` with
 //! m < 16) single-threaded in one streaming pass on every CPU. Every product on other CPUs uses
-//! `matrixmultiply::sgemm` (its AVX2/FMA kernels, its own threading from `MATMUL_NUM_THREADS`).
+//! `matrixmultiply::sgemm` (its AVX2/FMA kernels, without its own thread pool), split over row
+//! blocks of C on our threads the same way.
 //! Both compute every output element as one k-ordered sum over the same 256-deep blocks and
 //! split work only over output blocks, so results are deterministic on a given machine, the
 //! same for every [`threads()`] value (tests/determinism.rs), and the weight gradients have
@@ -90,7 +91,7 @@ pub fn with_threads<R>(n: usize, f: impl FnOnce() -> R) -> R {
 pub const THREADS_ENV: &str = "PGL_NN_THREADS";
 
 /// Sets the thread count for the whole process (0 restores the default of [`threads`]).
-/// The matrixmultiply fallback keeps its own setting (`MATMUL_NUM_THREADS`).
+/// The matrixmultiply fallback follows it too (its own pool is not built).
 pub fn set_threads(n: usize) {
     THREADS_OVERRIDE.store(n, std::sync::atomic::Ordering::Relaxed);
 }
@@ -286,6 +287,12 @@ thread_local! {
     static NARROW_ACC: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
+/// matrixmultiply's product (the GEMM of CPUs without AVX-512), split over row blocks of C on
+/// up to [`threads()`] threads like the AVX-512 path. matrixmultiply runs without its own pool
+/// (its `threading` feature is off): on two threads that pool spun more than it gained (the
+/// reference update took 1.6× the AVX-512 path's time on the forced AVX2 path against 1.16× on
+/// one thread, docs/perf/nn.md). Each element is the same k-ordered sum whatever the rows
+/// around it, so the split changes no bit (tested).
 #[allow(clippy::too_many_arguments)]
 fn mm_sgemm(
     m: usize,
@@ -301,23 +308,83 @@ fn mm_sgemm(
 ) {
     let (rsa, csa) = strides(m, k, ta);
     let (rsb, csb) = strides(k, n, tb);
-    // SAFETY: callers guarantee the slices cover the strided matrices; `c` is borrowed mutably,
-    // so it does not alias `a` or `b`.
-    unsafe {
+    let blk = MmRows {
+        k,
+        n,
+        alpha,
+        a: a.as_ptr(),
+        rsa,
+        csa,
+        b: b.as_ptr(),
+        rsb,
+        csb,
+        beta,
+        c: c.as_mut_ptr(),
+    };
+    let t = threads();
+    // ~8 MFLOP per extra thread at least, as on the AVX-512 path.
+    let worth = (m * n * k) as f64 >= 4.0e6 * t as f64;
+    if t == 1 || !worth || m < 16 {
+        // SAFETY: callers guarantee the slices cover the strided matrices; `c` is borrowed
+        // mutably, so it does not alias `a` or `b`.
+        unsafe { blk.run(0, m) };
+        return;
+    }
+    let per = m.div_ceil(t).div_ceil(8) * 8;
+    std::thread::scope(|s| {
+        for ti in 1..t {
+            let (r0, r1) = ((ti * per).min(m), ((ti + 1) * per).min(m));
+            if r0 < r1 {
+                // SAFETY: as above; each thread writes only its rows r0..r1 of C.
+                s.spawn(move || unsafe { blk.run(r0, r1) });
+            }
+        }
+        // SAFETY: as above, rows 0..per belong to the calling thread.
+        unsafe { blk.run(0, per.min(m)) };
+    });
+}
+
+/// One matrixmultiply product, described by raw strided operands so that row blocks of it can
+/// run on several threads.
+#[derive(Clone, Copy)]
+struct MmRows {
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    rsa: usize,
+    csa: usize,
+    b: *const f32,
+    rsb: usize,
+    csb: usize,
+    beta: f32,
+    c: *mut f32,
+}
+
+// SAFETY: A and B are only read; the threads of `mm_sgemm` write disjoint rows of C.
+unsafe impl Send for MmRows {}
+unsafe impl Sync for MmRows {}
+
+impl MmRows {
+    /// Rows `r0..r1` of C.
+    ///
+    /// # Safety
+    /// The operands cover the whole product; no other thread touches these rows of C.
+    unsafe fn run(&self, r0: usize, r1: usize) {
         matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
+            r1 - r0,
+            self.k,
+            self.n,
+            self.alpha,
+            self.a.add(r0 * self.rsa),
+            self.rsa as isize,
+            self.csa as isize,
+            self.b,
+            self.rsb as isize,
+            self.csb as isize,
+            self.beta,
+            self.c.add(r0 * self.n),
+            self.n as isize,
             1,
         );
     }

@@ -29,7 +29,7 @@ pub struct RunnerConfig {
     pub exe: PathBuf,
     /// Runs at a time (at least 1).
     pub jobs: usize,
-    /// `PGL_NN_THREADS` (and `MATMUL_NUM_THREADS`) of each child; `None`: inherit.
+    /// `PGL_NN_THREADS` of each child; `None`: inherit.
     pub threads: Option<usize>,
     /// Run failed runs again.
     pub retry_failed: bool,
@@ -179,7 +179,6 @@ impl Runner<'_> {
             .stderr(Stdio::from(err_log));
         if let Some(t) = self.cfg.threads {
             cmd.env("PGL_NN_THREADS", t.to_string());
-            cmd.env("MATMUL_NUM_THREADS", t.to_string());
         }
         let child = cmd.spawn().map_err(|e| SweepError::io(&self.cfg.exe, e))?;
         Ok((child, redirect))

@@ -228,7 +228,6 @@ fn script(
         r#"set -u
 # Training threads: the task's CPUs.
 export PGL_NN_THREADS="${{SLURM_CPUS_PER_TASK:-1}}"
-export MATMUL_NUM_THREADS="$PGL_NN_THREADS"
 index=$(( {offset} + SLURM_ARRAY_TASK_ID ))
 {exe} sweep run-one --manifest {manifest} --index "$index"{retry} &
 child=$!

@@ -260,3 +260,46 @@ fn all_transpose_combinations_match_naive_product() {
         }
     }
 }
+
+/// matrixmultiply's products (every product on CPUs without AVX-512) split over row blocks of C
+/// on our threads: each row has the bits of the one-thread product, whatever the split.
+#[test]
+fn matrixmultiply_rows_have_the_same_bits_over_any_thread_count() {
+    // Large enough that two, three and five threads really split them (≥ 4 MFLOP per thread).
+    for &(m, k, n) in &[(37, 1200, 450), (130, 512, 512), (200, 2200, 47)] {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        for (ta, tb) in [
+            (Trans::No, Trans::No),
+            (Trans::No, Trans::Yes),
+            (Trans::Yes, Trans::No),
+            (Trans::Yes, Trans::Yes),
+        ] {
+            let init: Vec<f32> = (0..m * n).map(|i| (i % 5) as f32 - 2.0).collect();
+            let product = |threads: usize| {
+                let mut c = init.clone();
+                crate::gemm::with_threads(threads, || {
+                    mm_sgemm(m, k, n, 1.0, &a, ta, &b, tb, 1.0, &mut c)
+                });
+                c
+            };
+            let one = product(1);
+            let want = naive(m, k, n, &a, ta, &b, tb);
+            let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+            for i in 0..m * n {
+                assert!(
+                    (one[i] - want[i] - init[i]).abs() < tol,
+                    "{m}x{k}x{n} {ta:?} {tb:?}"
+                );
+            }
+            for threads in [2, 3, 5] {
+                let split = product(threads);
+                let same = one
+                    .iter()
+                    .zip(&split)
+                    .all(|(x, y)| x.to_bits() == y.to_bits());
+                assert!(same, "{m}x{k}x{n} {ta:?} {tb:?}: {threads} threads differ");
+            }
+        }
+    }
+}
