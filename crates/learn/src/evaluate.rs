@@ -3,6 +3,9 @@
 //! training every `eval_interval` environment steps (one `metrics.csv` row each) and after it
 //! (`pglqmix eval`, writing trajectories for the validator).
 //!
+//! With two threads or more the suite runs as two halves side by side, merged back into one
+//! batch's order (the same metrics bit for bit).
+//!
 //! Only environments still running are fed to the network: as episodes end, their agent rows
 //! are dropped from the batch and the recurrent state is compacted, so a late step of a few
 //! slow episodes costs a few rows, not the whole suite.
@@ -11,9 +14,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use pgl_env::{
-    BatchEnv, EnvConfig, EpisodeTrajectory, Instance, ObsLayout, Outcome, Suite, SuiteFile,
-    SuiteRef, TrajectoryFile,
+    BatchEnv, EnvConfig, EpisodeStats, EpisodeTrajectory, Instance, ObsLayout, Outcome, Suite,
+    SuiteFile, SuiteRef, TrajectoryFile,
 };
+use pgl_nn::par::join;
 
 use crate::agent::AgentState;
 use crate::algo::Algo;
@@ -75,10 +79,22 @@ pub struct EvalResult {
     pub wall_s: f64,
 }
 
-/// The evaluation suite of a run, with a batched environment over it.
+/// The evaluation suite of a run, with batched environments over it: one batch, or with two
+/// threads or more two halves of the suite that run side by side (`pgl_nn::par::join`), each
+/// acting and stepping on its own thread. Every episode is computed as in one batch (a row's
+/// scores do not depend on the rows beside it), and the halves' finished episodes are merged
+/// back into the one batch's order, so the metrics are the same bit for bit.
 #[derive(Debug)]
 pub struct Evaluator {
+    parts: Vec<EvalPart>,
+}
+
+/// A contiguous block of the suite's instances with its batched environment.
+#[derive(Debug)]
+struct EvalPart {
     env: BatchEnv,
+    /// Index in the suite of this block's first instance.
+    first: usize,
     scratch: Vec<f32>,
 }
 
@@ -88,13 +104,29 @@ impl Evaluator {
         Suite::with_world(size, seed, count, cfg.world.clone())
     }
 
-    /// An evaluator over the given instances (e.g. from a suite file).
-    pub fn new(cfg: &EnvConfig, instances: Vec<Instance>) -> Result<Self, LearnError> {
-        let env = BatchEnv::new_eval(cfg, instances).map_err(|e| LearnError::Env(e.to_string()))?;
-        Ok(Self {
-            env,
+    /// An evaluator over the given instances (e.g. from a suite file), split in two halves when
+    /// `pgl_nn::gemm::threads()` is at least 2.
+    pub fn new(cfg: &EnvConfig, mut instances: Vec<Instance>) -> Result<Self, LearnError> {
+        let env_err = |e: pgl_env::EnvError| LearnError::Env(e.to_string());
+        let halves = pgl_nn::gemm::threads() >= 2 && instances.len() >= 2;
+        let second = if halves {
+            instances.split_off(instances.len().div_ceil(2))
+        } else {
+            Vec::new()
+        };
+        let mut parts = vec![EvalPart {
+            first: 0,
+            env: BatchEnv::new_eval(cfg, instances).map_err(env_err)?,
             scratch: Vec::new(),
-        })
+        }];
+        if !second.is_empty() {
+            parts.push(EvalPart {
+                first: parts[0].env.n_envs(),
+                env: BatchEnv::new_eval(cfg, second).map_err(env_err)?,
+                scratch: Vec::new(),
+            });
+        }
+        Ok(Self { parts })
     }
 
     /// An evaluator over `suite`'s instances.
@@ -107,21 +139,56 @@ impl Evaluator {
 
     /// Number of episodes per evaluation.
     pub fn count(&self) -> usize {
-        self.env.n_envs()
+        self.parts.iter().map(|p| p.env.n_envs()).sum()
     }
 
     /// Shape the network must accept: `(n_agents, obs_dim, state_dim)`.
     pub fn dims(&self) -> (usize, usize, usize) {
-        (
-            self.env.n_agents(),
-            self.env.obs_dim(),
-            self.env.state_dim(),
-        )
+        let env = &self.parts[0].env;
+        (env.n_agents(), env.obs_dim(), env.state_dim())
     }
 
     /// Runs every episode of the suite greedily with the learner's (online) network.
-    pub fn run<A: GreedyActor + ?Sized>(&mut self, learner: &A) -> Result<EvalResult, LearnError> {
+    pub fn run<A: GreedyActor + Sync + ?Sized>(
+        &mut self,
+        learner: &A,
+    ) -> Result<EvalResult, LearnError> {
         let t0 = Instant::now();
+        let mut stats = match self.parts.as_mut_slice() {
+            [one] => one.run(learner)?,
+            [a, b] => {
+                let (sa, sb) = join(|| a.run(learner), || b.run(learner));
+                let mut all = sa?;
+                all.extend(sb?);
+                all
+            }
+            _ => unreachable!("an evaluator has one or two parts"),
+        };
+        // One batch finishes its episodes step by step, in environment order within a step.
+        stats.sort_by_key(|s| (s.steps, s.env));
+        Ok(summarise(&stats, t0.elapsed().as_secs_f64()))
+    }
+
+    /// The greedy trajectories of the last [`Evaluator::run`], one per instance.
+    pub fn trajectories(&self) -> Vec<EpisodeTrajectory> {
+        self.parts
+            .iter()
+            .flat_map(|p| {
+                p.env.trajectories().into_iter().map(move |mut t| {
+                    t.instance += p.first;
+                    t
+                })
+            })
+            .collect()
+    }
+}
+
+impl EvalPart {
+    /// Every episode of this block, greedily; their statistics with suite-wide indices.
+    fn run<A: GreedyActor + ?Sized>(
+        &mut self,
+        learner: &A,
+    ) -> Result<Vec<EpisodeStats>, LearnError> {
         self.env
             .reset()
             .map_err(|e| LearnError::Env(e.to_string()))?;
@@ -167,13 +234,11 @@ impl Evaluator {
                     .collect();
             }
         }
-        let stats = self.env.drain_episodes();
-        Ok(summarise(&stats, t0.elapsed().as_secs_f64()))
-    }
-
-    /// The greedy trajectories of the last [`Evaluator::run`], one per instance.
-    pub fn trajectories(&self) -> Vec<EpisodeTrajectory> {
-        self.env.trajectories()
+        let mut stats = self.env.drain_episodes();
+        for s in &mut stats {
+            s.env += self.first;
+        }
+        Ok(stats)
     }
 }
 

@@ -54,7 +54,7 @@ pub struct MixerDims {
 
 /// A value-decomposition mixer. `forward` with `keep = true` stores what the following
 /// `backward` needs; a target network calls `forward` with `keep = false`.
-pub trait Mixer: std::fmt::Debug + Send {
+pub trait Mixer: std::fmt::Debug + Send + Sync {
     /// `Q_tot [T, B]` from `x`.
     fn forward(
         &mut self,
