@@ -36,6 +36,8 @@ struct BitRows {
     front: Vec<u64>,
     /// The next frontier.
     next: Vec<u64>,
+    /// Flat index of voxel `(0, y, z)` for each padded row (0 on the border, never read).
+    base: Vec<u32>,
 }
 
 impl<'g> BfsFields<'g> {
@@ -58,12 +60,19 @@ impl<'g> BfsFields<'g> {
                 }
             }
             let zeros = vec![0u64; rows];
+            let mut base = vec![0u32; rows];
+            for z in 0..d.nz {
+                for y in 0..d.ny {
+                    base[(y + 1) + plane * (z + 1)] = (d.nx * (y + d.ny * z)) as u32;
+                }
+            }
             BitRows {
                 plane,
                 free,
                 open: zeros.clone(),
                 front: zeros.clone(),
                 next: zeros,
+                base,
             }
         });
         Self { grid, bits }
@@ -86,7 +95,27 @@ impl<'g> BfsFields<'g> {
 }
 
 impl BitRows {
+    /// The search; on CPUs with AVX2 compiled for it, so that the sweep handles four rows per
+    /// instruction instead of two (the distances are the same on every path).
     fn search(&mut self, nx: usize, ny: usize, start: Pos, dist: &mut [u32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 is available on this CPU (checked above).
+            return unsafe { self.search_avx2(nx, ny, start, dist) };
+        }
+        self.search_rows(nx, ny, start, dist);
+    }
+
+    /// [`BitRows::search`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn search_avx2(&mut self, nx: usize, ny: usize, start: Pos, dist: &mut [u32]) {
+        self.search_rows(nx, ny, start, dist);
+    }
+
+    /// The search itself (see the module documentation).
+    #[inline(always)]
+    fn search_rows(&mut self, nx: usize, ny: usize, start: Pos, dist: &mut [u32]) {
         let plane = self.plane;
         let row_of = |y: usize, z: usize| (y + 1) + plane * (z + 1);
         let (sx, sy, sz) = (start.x as usize, start.y as usize, start.z as usize);
@@ -104,19 +133,7 @@ impl BitRows {
         loop {
             level += 1;
             let (from, to) = ((lo - plane).max(plane), (hi + plane).min(rows - plane - 1));
-            {
-                let f = &self.front;
-                let open = &self.open[from..=to];
-                let next = &mut self.next[from..=to];
-                // Neighbour rows as shifted slices: one branch-free, vectorisable pass.
-                let here = &f[from..=to];
-                let (ym, yp) = (&f[from - 1..to], &f[from + 1..=to + 1]);
-                let (zm, zp) = (&f[from - plane..=to - plane], &f[from + plane..=to + plane]);
-                for i in 0..next.len() {
-                    let c = here[i];
-                    next[i] = (c | (c << 1) | (c >> 1) | ym[i] | yp[i] | zm[i] | zp[i]) & open[i];
-                }
-            }
+            sweep_rows(&self.front, &mut self.open, &mut self.next, from, to, plane);
             let (mut nlo, mut nhi) = (usize::MAX, 0usize);
             // Blocks of 8 rows, skipped with one test when empty (most are: a frontier is a
             // thin shell), so the unpredictable per-row test runs only near the frontier.
@@ -126,18 +143,18 @@ impl BitRows {
                     continue;
                 }
                 for r in b0..b1 {
-                    let mut bits = self.next[r];
+                    let bits = self.next[r];
                     if bits == 0 {
                         continue;
                     }
                     nlo = nlo.min(r);
                     nhi = r;
-                    self.open[r] &= !bits;
-                    // Border rows are never reached, so both padded coordinates are >= 1.
-                    let (py, pz) = (r % plane, r / plane);
-                    let base = nx * ((py - 1) + ny * (pz - 1));
+                    // Border rows are never reached; a reached bit is a free voxel, below nx.
+                    let base = self.base[r] as usize;
+                    let out = &mut dist[base..base + nx];
+                    let mut bits = bits;
                     while bits != 0 {
-                        dist[base + bits.trailing_zeros() as usize] = level;
+                        out[bits.trailing_zeros() as usize] = level;
                         bits &= bits - 1;
                     }
                 }
@@ -150,6 +167,36 @@ impl BitRows {
             }
             (lo, hi) = (nlo, nhi);
         }
+    }
+}
+
+/// One level of the bit-parallel search over padded rows `from..=to`: each row's next frontier
+/// is its own frontier shifted by ±1 in x, or'ed with the frontiers of the rows ±1 in y (±1
+/// row) and ±1 in z (± `plane` rows), masked by the voxels not reached yet, which it then
+/// removes from them. One branch-free pass that vectorises (with the instruction set its
+/// caller is compiled for).
+#[inline(always)]
+fn sweep_rows(
+    front: &[u64],
+    open: &mut [u64],
+    next: &mut [u64],
+    from: usize,
+    to: usize,
+    plane: usize,
+) {
+    let open = &mut open[from..=to];
+    let next = &mut next[from..=to];
+    let here = &front[from..=to];
+    let (ym, yp) = (&front[from - 1..to], &front[from + 1..=to + 1]);
+    let (zm, zp) = (
+        &front[from - plane..=to - plane],
+        &front[from + plane..=to + plane],
+    );
+    for i in 0..next.len() {
+        let c = here[i];
+        let n = (c | (c << 1) | (c >> 1) | ym[i] | yp[i] | zm[i] | zp[i]) & open[i];
+        next[i] = n;
+        open[i] &= !n;
     }
 }
 

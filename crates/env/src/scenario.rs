@@ -123,55 +123,85 @@ impl ScenarioConfig {
 
 /// Connected components of the free space (6-connectivity): `label[i]` is the component of
 /// free voxel `i`, `u32::MAX` for obstacles. Two free voxels are mutually reachable iff their
-/// labels are equal.
+/// labels are equal. Components are numbered 0, 1, … in the order of their first voxel in
+/// [`crate::Dims::index`] order.
+///
+/// Works on runs: the maximal stretches of free voxels along x of each row. Runs of rows next
+/// to each other in y or z that overlap in x are joined (union–find over runs), then each run's
+/// voxels take its component's label. A 40³ map has about a tenth as many runs as free voxels.
 pub fn components(grid: &Grid) -> Vec<u32> {
-    const BLOCKED: u32 = u32::MAX;
-    const UNSEEN: u32 = u32::MAX - 1;
     let d = grid.dims();
-    // Flood fill on a copy padded with one blocked layer on every side: neighbours are then
-    // plain index offsets with no bounds checks.
-    let (px, py) = (d.nx + 2, d.ny + 2);
-    let pad = |x: usize, y: usize, z: usize| (x + 1) + px * ((y + 1) + py * (z + 1));
-    let mut lab = vec![BLOCKED; px * py * (d.nz + 2)];
     let blocked = grid.blocked();
-    for z in 0..d.nz {
-        for y in 0..d.ny {
-            let row = d.nx * (y + d.ny * z);
-            let prow = pad(0, y, z);
-            for x in 0..d.nx {
-                if !blocked[row + x] {
-                    lab[prow + x] = UNSEEN;
-                }
+    let (nx, ny) = (d.nx, d.ny);
+    let rows = d.ny * d.nz;
+    // Runs as x-ranges `[x0, x1)`, row by row; `first[r]..first[r + 1]` are row r's runs.
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    let mut first: Vec<u32> = Vec::with_capacity(rows + 1);
+    for r in 0..rows {
+        first.push(runs.len() as u32);
+        let row = &blocked[r * nx..(r + 1) * nx];
+        let mut x = 0;
+        while x < nx {
+            if row[x] {
+                x += 1;
+                continue;
             }
+            let x0 = x;
+            while x < nx && !row[x] {
+                x += 1;
+            }
+            runs.push((x0 as u32, x as u32));
         }
     }
-    let offsets = [1, px, px * py];
-    let mut stack = Vec::new();
-    let mut next = 0u32;
-    for s in 0..lab.len() {
-        if lab[s] != UNSEEN {
-            continue;
+    first.push(runs.len() as u32);
+    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+    let find = |parent: &mut Vec<u32>, mut i: u32| -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
         }
-        lab[s] = next;
-        stack.push(s);
-        while let Some(i) = stack.pop() {
-            for o in offsets {
-                for j in [i - o, i + o] {
-                    if lab[j] == UNSEEN {
-                        lab[j] = next;
-                        stack.push(j);
+        i
+    };
+    for r in 0..rows {
+        let (y, z) = (r % ny, r / ny);
+        // The rows before this one in y and in z (both already scanned).
+        for (has, q) in [(y > 0, r.wrapping_sub(1)), (z > 0, r.wrapping_sub(ny))] {
+            if !has {
+                continue;
+            }
+            let (mut i, i_end) = (first[r], first[r + 1]);
+            let (mut j, j_end) = (first[q], first[q + 1]);
+            while i < i_end && j < j_end {
+                let (a, b) = (runs[i as usize], runs[j as usize]);
+                if a.0 < b.1 && b.0 < a.1 {
+                    let (ra, rb) = (find(&mut parent, i), find(&mut parent, j));
+                    if ra != rb {
+                        parent[ra.max(rb) as usize] = ra.min(rb);
                     }
                 }
+                // Advance the run that ends first; the other may overlap the next one.
+                if a.1 <= b.1 {
+                    i += 1;
+                } else {
+                    j += 1;
+                }
             }
         }
-        next += 1;
     }
-    let mut label = vec![BLOCKED; d.len()];
-    for z in 0..d.nz {
-        for y in 0..d.ny {
-            let row = d.nx * (y + d.ny * z);
-            let prow = pad(0, y, z);
-            label[row..row + d.nx].copy_from_slice(&lab[prow..prow + d.nx]);
+    // Runs are in index order, so a component's first run comes first: number it then.
+    let mut comp = vec![u32::MAX; runs.len()];
+    let mut next = 0u32;
+    let mut label = vec![u32::MAX; d.len()];
+    for r in 0..rows {
+        for i in first[r]..first[r + 1] {
+            let root = find(&mut parent, i) as usize;
+            if comp[root] == u32::MAX {
+                comp[root] = next;
+                next += 1;
+            }
+            let (x0, x1) = runs[i as usize];
+            label[r * nx + x0 as usize..r * nx + x1 as usize].fill(comp[root]);
         }
     }
     label
@@ -372,6 +402,64 @@ mod tests {
             place_scenario(&tiny, &one, &mut rng),
             Err(EnvError::PlacementFailed { .. })
         ));
+    }
+
+    /// The flood fill `components` replaced: a stack over voxels, components numbered in the
+    /// order of their first voxel.
+    fn components_by_flood_fill(grid: &Grid) -> Vec<u32> {
+        let d = grid.dims();
+        let mut label = vec![u32::MAX; d.len()];
+        let mut next = 0;
+        for s in 0..d.len() {
+            if grid.blocked()[s] || label[s] != u32::MAX {
+                continue;
+            }
+            label[s] = next;
+            let mut stack = vec![d.pos(s)];
+            while let Some(p) = stack.pop() {
+                for m in crate::grid::Action::MOVES {
+                    let q = p.step(m);
+                    if grid.is_free(q) && label[d.index(q)] == u32::MAX {
+                        label[d.index(q)] = next;
+                        stack.push(q);
+                    }
+                }
+            }
+            next += 1;
+        }
+        label
+    }
+
+    #[test]
+    fn components_equal_a_flood_fill_on_random_grids() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for (nx, ny, nz) in [
+            (1, 1, 1),
+            (3, 1, 1),
+            (1, 7, 3),
+            (5, 4, 3),
+            (9, 2, 8),
+            (20, 20, 20),
+        ] {
+            for density in [0.0, 0.2, 0.4, 0.6, 0.9] {
+                let d = Dims::new(nx, ny, nz);
+                let mut g = Grid::empty(d);
+                for i in 0..d.len() {
+                    if rng.gen_bool(density) {
+                        g.set_blocked(d.pos(i), true);
+                    }
+                }
+                assert_eq!(
+                    components(&g),
+                    components_by_flood_fill(&g),
+                    "{nx}x{ny}x{nz} at {density}"
+                );
+            }
+        }
+        for seed in 0..3 {
+            let g = map(seed);
+            assert_eq!(components(&g), components_by_flood_fill(&g));
+        }
     }
 
     #[test]
