@@ -2,24 +2,25 @@
 //! buffers, with transposes expressed as strides (no copies), plus [`PackedB`] for a right-hand
 //! matrix used many times (the recurrent weights, once per timestep).
 //!
-//! Dispatch: on CPUs with AVX-512F the crate's own BLIS-style kernel (`gemm_avx512`) runs every
-//! product with n ≥ 16, split over row blocks of C on up to [`threads()`] threads for large
-//! products; the weight gradients `Aᵀ·B` among them (k = T·B deep) pack A and each depth block
-//! of B on the thread that uses it. Narrow outputs `A·Wᵀ` with n < 16 (Q heads, mixer weights)
-//! run as vectorised dot products, and the weight gradients of such narrow layers (`Aᵀ·B` with
-//! m < 16) single-threaded in one streaming pass on every CPU. Every product on other CPUs uses
-//! `matrixmultiply::sgemm` (its AVX2/FMA kernels, without its own thread pool), split over row
-//! blocks of C on our threads the same way.
-//! Both compute every output element as one k-ordered sum over the same 256-deep blocks and
-//! split work only over output blocks, so results are deterministic on a given machine, the
-//! same for every [`threads()`] value (tests/determinism.rs), and the weight gradients have
-//! the bits matrixmultiply's AVX-512 kernel gave them (tested). Measurements behind the
-//! choices: docs/perf/nn.md.
+//! Dispatch: every product with n ≥ 16 runs on the crate's own BLIS-style kernels, the 12×32
+//! AVX-512 one (`gemm_avx512`) on CPUs with AVX-512F, the 6×16 AVX2 + FMA one (`gemm_avx2`) on
+//! CPUs with only AVX2 (or with `PGL_NN_SIMD=avx2`), through one driver (`gemm/avx.rs`) that
+//! splits large products over row blocks of C on up to [`threads()`] threads; the weight
+//! gradients `Aᵀ·B` among them (k = T·B deep) pack A and each depth block of B on the thread
+//! that uses it. Narrow outputs `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised
+//! dot products with AVX-512, and the weight gradients of such narrow layers (`Aᵀ·B` with
+//! m < 16) single-threaded in one streaming pass on every CPU. The remaining products (n < 16,
+//! and everything on CPUs without AVX2, or with `PGL_NN_GEMM=matrixmultiply`) use
+//! `matrixmultiply::sgemm` (without its own thread pool), split over row blocks of C on our
+//! threads the same way.
+//! All of them compute every output element as one k-ordered sum over the same 256-deep
+//! blocks and split work only over output blocks, so results are deterministic on a given
+//! machine and the same for every [`threads()`] value (tests/determinism.rs); our two kernels
+//! give each other's bits and, for α = 1 and β ∈ {0, 1}, matrixmultiply's (tested).
+//! Measurements behind the choices: docs/perf/nn.md.
 
 use std::cell::{Cell, RefCell};
 use std::sync::OnceLock;
-
-use crate::params::{ParamId, ParamStore, ValuesStamp};
 
 /// Whether an operand is used as stored or transposed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,14 +97,53 @@ pub fn set_threads(n: usize) {
     THREADS_OVERRIDE.store(n, std::sync::atomic::Ordering::Relaxed);
 }
 
+/// The kernel the products with n ≥ 16 run on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+enum Family {
+    /// `gemm_avx512`, 12×32.
+    Avx512,
+    /// `gemm_avx2`, 6×16.
+    Avx2,
+    /// matrixmultiply (other CPUs, or `PGL_NN_GEMM=matrixmultiply`).
+    #[default]
+    Matrixmultiply,
+}
+
+/// The element-wise level ([`crate::simd::simd`], capped by `PGL_NN_SIMD`) picks the GEMM
+/// kernel, unless `PGL_NN_GEMM=matrixmultiply`.
+fn family() -> Family {
+    static F: OnceLock<Family> = OnceLock::new();
+    *F.get_or_init(|| {
+        let forced_off = std::env::var("PGL_NN_GEMM").is_ok_and(|v| v == "matrixmultiply");
+        match crate::simd::simd() {
+            _ if forced_off || cfg!(not(target_arch = "x86_64")) => Family::Matrixmultiply,
+            crate::simd::Simd::Avx512 => Family::Avx512,
+            crate::simd::Simd::Avx2 => Family::Avx2,
+            crate::simd::Simd::Scalar => Family::Matrixmultiply,
+        }
+    })
+}
+
 /// True when the AVX-512 kernel is used: the element-wise level is AVX-512
 /// ([`crate::simd::simd`], capped by `PGL_NN_SIMD`), unless `PGL_NN_GEMM=matrixmultiply`.
 pub fn uses_avx512() -> bool {
-    static A: OnceLock<bool> = OnceLock::new();
-    *A.get_or_init(|| {
-        let forced_off = std::env::var("PGL_NN_GEMM").is_ok_and(|v| v == "matrixmultiply");
-        !forced_off && crate::simd::simd() == crate::simd::Simd::Avx512
-    })
+    family() == Family::Avx512
+}
+
+/// True when the AVX2 + FMA kernel is used: the element-wise level is AVX2 (a CPU without
+/// AVX-512, or `PGL_NN_SIMD=avx2`), unless `PGL_NN_GEMM=matrixmultiply`.
+pub fn uses_avx2() -> bool {
+    family() == Family::Avx2
+}
+
+/// The name of the GEMM kernel products with n ≥ 16 run on (`avx512`, `avx2` or
+/// `matrixmultiply`), as run directories record it.
+pub fn kernel_name() -> &'static str {
+    match family() {
+        Family::Avx512 => "avx512",
+        Family::Avx2 => "avx2",
+        Family::Matrixmultiply => "matrixmultiply",
+    }
 }
 
 fn strides(rows: usize, cols: usize, t: Trans) -> (usize, usize) {
@@ -170,43 +210,52 @@ pub fn sgemm(
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if n >= 16 && uses_avx512() {
-        let (rsb, csb) = strides(k, n, tb);
-        let bm = avx::Mat {
-            ptr: b.as_ptr(),
-            rs: rsb,
-            cs: csb,
-        };
-        if ta == Trans::Yes {
-            // The weight gradients `dYᵀ·X` (k = T·B deep): each thread packs the depth block
-            // of X it is about to use (L2-resident) rather than all of X up front. Same blocks
-            // and FMA chains as matrixmultiply's AVX-512 kernel, so the same bits (tested).
-            avx::run(m, k, n, alpha, a, ta, avx::Right::PerBlock(bm), beta, c);
-            return;
+    if n >= 16 {
+        match family() {
+            Family::Avx512 => return tiled::<avx::Avx512>(m, k, n, alpha, a, ta, b, tb, beta, c),
+            Family::Avx2 => return tiled::<avx::Avx2>(m, k, n, alpha, a, ta, b, tb, beta, c),
+            Family::Matrixmultiply => {}
         }
-        PACK_B.with(|buf| {
-            let mut buf = buf.borrow_mut();
-            let len = avx::packed_b_len(k, n);
-            if buf.len() < len {
-                buf.resize(len, 0.0);
-            }
-            // SAFETY: B covers k × n under these strides (asserted above); buf holds len floats.
-            unsafe { avx::pack_all_b(bm, k, n, &mut buf[..len]) };
-            avx::run(
-                m,
-                k,
-                n,
-                alpha,
-                a,
-                ta,
-                avx::Right::Packed(&buf[..len]),
-                beta,
-                c,
-            );
-        });
-        return;
     }
     mm_sgemm(m, k, n, alpha, a, ta, b, tb, beta, c);
+}
+
+/// [`sgemm`] on our kernel family `K` (its instructions detected by [`family`]).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+fn tiled<K: avx::Kernel>(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: &[f32],
+    ta: Trans,
+    b: &[f32],
+    tb: Trans,
+    beta: f32,
+    c: &mut [f32],
+) {
+    let (rsb, csb) = strides(k, n, tb);
+    let bm = avx::Mat {
+        ptr: b.as_ptr(),
+        rs: rsb,
+        cs: csb,
+    };
+    if ta == Trans::Yes {
+        // The weight gradients `dYᵀ·X` (k = T·B deep): each thread packs the depth block
+        // of X it is about to use (L2-resident) rather than all of X up front. Same blocks
+        // and FMA chains as matrixmultiply's kernels, so the same bits (tested).
+        avx::run::<K>(m, k, n, alpha, a, ta, avx::Right::PerBlock(bm), beta, c);
+        return;
+    }
+    PACK_B.with(|buf| {
+        let mut buf = buf.borrow_mut();
+        let panels = avx::aligned(&mut buf, avx::packed_b_len::<K>(k, n));
+        // SAFETY: B covers k × n under these strides (asserted by `sgemm`); `panels` holds the
+        // packed length; K's instructions were detected.
+        unsafe { avx::pack_all_b::<K>(bm, k, n, panels) };
+        avx::run::<K>(m, k, n, alpha, a, ta, avx::Right::Packed(panels), beta, c);
+    });
 }
 
 /// `C[m, n] = α·Aᵀ·B + β·C` for `A` stored `[k, m]` with small `m` and `B` stored `[k, n]`:
@@ -280,7 +329,7 @@ fn scale(c: &mut [f32], beta: f32) {
 
 thread_local! {
     static PACK_B: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
-    /// The packing buffers of the AVX-512 path's row blocks on the calling thread.
+    /// The packing buffers of our kernels' row blocks on the calling thread.
     #[cfg(target_arch = "x86_64")]
     static PACK_BUFS: RefCell<avx::Bufs> = RefCell::new(avx::Bufs::default());
     /// Accumulator of [`narrow_atb`] (`m·n` floats, m < 16).
@@ -390,159 +439,10 @@ impl MmRows {
     }
 }
 
-/// A right-hand operand `op(B) [k, n]` packed once for many products (for example `W_hhᵀ`
-/// for every timestep of a sequence). Re-packing into the same value reuses its buffer.
-#[derive(Clone, Debug, Default)]
-pub struct PackedB {
-    k: usize,
-    n: usize,
-    avx512: bool,
-    /// AVX-512 panels, or (fallback) a row-major copy of op(B).
-    data: Vec<f32>,
-    /// The parameter these panels hold, when packed by [`PackedB::pack_param`].
-    source: Option<PackSource>,
-}
-
-/// What [`PackedB::pack_param`] packed: the same key means the same panels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct PackSource {
-    stamp: ValuesStamp,
-    id: ParamId,
-    tb: Trans,
-}
-
-impl PackedB {
-    /// Packs `op(B)` (`B` stored `[k, n]` for `No`, `[n, k]` for `Yes`).
-    pub fn pack(&mut self, k: usize, n: usize, b: &[f32], tb: Trans) {
-        self.source = None;
-        self.pack_values(k, n, b, tb);
-    }
-
-    /// Packs `op(W)` of the parameter `id` of `ps` (`[k, n]`), unless these panels already
-    /// hold exactly that: the same parameter of the same store, whose values have not been
-    /// written since ([`ParamStore::stamp`]). The groups of one update, the target network's
-    /// passes and the acting steps between two updates all read unchanged weights.
-    pub fn pack_param(&mut self, ps: &ParamStore, id: ParamId, k: usize, n: usize, tb: Trans) {
-        let source = PackSource {
-            stamp: ps.stamp(),
-            id,
-            tb,
-        };
-        if self.source == Some(source) && (self.k, self.n) == (k, n) {
-            return;
-        }
-        self.pack_values(k, n, ps.value(id), tb);
-        self.source = Some(source);
-    }
-
-    /// Whether these panels are [`PackedB::pack_param`]'s of `id` in `ps` as it is now.
-    pub(crate) fn holds(&self, ps: &ParamStore, id: ParamId, tb: Trans) -> bool {
-        self.source
-            == Some(PackSource {
-                stamp: ps.stamp(),
-                id,
-                tb,
-            })
-    }
-
-    fn pack_values(&mut self, k: usize, n: usize, b: &[f32], tb: Trans) {
-        assert!(b.len() >= k * n, "PackedB::pack: B too short");
-        self.k = k;
-        self.n = n;
-        self.avx512 = cfg!(target_arch = "x86_64") && n >= 16 && uses_avx512();
-        #[cfg(target_arch = "x86_64")]
-        if self.avx512 {
-            let (rs, cs) = strides(k, n, tb);
-            let len = avx::packed_b_len(k, n);
-            self.data.resize(len, 0.0);
-            // SAFETY: B covers k × n under these strides; data holds len floats.
-            unsafe {
-                avx::pack_all_b(
-                    avx::Mat {
-                        ptr: b.as_ptr(),
-                        rs,
-                        cs,
-                    },
-                    k,
-                    n,
-                    &mut self.data,
-                )
-            };
-            return;
-        }
-        self.data.resize(k * n, 0.0);
-        let (rs, cs) = strides(k, n, tb);
-        for p in 0..k {
-            for j in 0..n {
-                self.data[p * n + j] = b[p * rs + j * cs];
-            }
-        }
-    }
-
-    /// Depth k of the packed operand.
-    pub fn k(&self) -> usize {
-        self.k
-    }
-
-    /// Columns n of the packed operand.
-    pub fn n(&self) -> usize {
-        self.n
-    }
-}
-
-/// `C[m, n] = alpha · op(A)[m, k] · B + beta · C` with a pre-packed `B` (single-threaded: it is
-/// meant for the many small per-timestep products).
-pub fn sgemm_packed(
-    m: usize,
-    alpha: f32,
-    a: &[f32],
-    ta: Trans,
-    b: &PackedB,
-    beta: f32,
-    c: &mut [f32],
-) {
-    let (k, n) = (b.k, b.n);
-    assert!(a.len() >= m * k, "sgemm_packed: A too short");
-    assert!(c.len() >= m * n, "sgemm_packed: C too short");
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        scale(&mut c[..m * n], beta);
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if b.avx512 {
-        avx::run_single(m, k, n, alpha, a, ta, avx::Right::Packed(&b.data), beta, c);
-        return;
-    }
-    mm_sgemm(m, k, n, alpha, a, ta, &b.data, Trans::No, beta, c);
-}
-
-/// `C[m, n] = alpha · A[m, k] · Wᵀ + beta · C` for a row-major weight `W [n, k]` that is also
-/// given packed as `w_t` (`op(B) = Wᵀ`): the kernel [`sgemm`] would use for this product,
-/// whatever `m`. For `n < 16` that is [`sgemm`]'s narrow-output path on `W` itself; otherwise
-/// [`sgemm_packed`]. Recurrent layers project one step's rows at a time with it and get the
-/// bits of one product over all steps.
-pub fn sgemm_abt_packed(
-    m: usize,
-    alpha: f32,
-    a: &[f32],
-    w: &[f32],
-    w_t: &PackedB,
-    beta: f32,
-    c: &mut [f32],
-) {
-    let (k, n) = (w_t.k, w_t.n);
-    if n < 16 {
-        sgemm(m, k, n, alpha, a, Trans::No, w, Trans::Yes, beta, c);
-    } else {
-        sgemm_packed(m, alpha, a, Trans::No, w_t, beta, c);
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 mod avx;
+mod packed;
+pub use packed::{sgemm_abt_packed, sgemm_packed, PackedB};
 
 #[cfg(test)]
 mod tests;

@@ -18,6 +18,8 @@ pub mod error;
 mod gates;
 pub mod gemm;
 #[cfg(target_arch = "x86_64")]
+mod gemm_avx2;
+#[cfg(target_arch = "x86_64")]
 mod gemm_avx512;
 pub mod gradcheck;
 pub mod gru;

@@ -111,14 +111,13 @@ pub fn simd() -> Simd {
     }
 }
 
-/// The kernels in use, for run provenance: `simd LEVEL, gemm avx512|matrixmultiply`.
+/// The kernels in use, for run provenance: `simd LEVEL, gemm avx512|avx2|matrixmultiply`.
 pub fn kernels_in_use() -> String {
-    let gemm = if crate::gemm::uses_avx512() {
-        "avx512"
-    } else {
-        "matrixmultiply"
-    };
-    format!("simd {}, gemm {gemm}", simd().name())
+    format!(
+        "simd {}, gemm {}",
+        simd().name(),
+        crate::gemm::kernel_name()
+    )
 }
 
 #[cfg(target_arch = "x86_64")]

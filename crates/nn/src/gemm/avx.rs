@@ -1,24 +1,119 @@
-//! Safe-ish drivers around the AVX-512 kernels: blocking over depth and rows, thread split.
-pub use crate::gemm_avx512::Mat;
-use crate::gemm_avx512::{macro_kernel, pack_a, pack_b, KC, MC, MR, NR};
+//! Safe-ish drivers around the AVX-512 and AVX2 kernels: blocking over depth and rows, thread
+//! split. One driver serves both; [`Kernel`] names a kernel family's tile sizes and functions.
+pub use crate::gemm_avx512::{Mat, KC};
 
 use super::{threads, Trans, PACK_BUFS};
 
-/// Floats needed to pack a whole `k × n` B (all depth blocks).
-pub fn packed_b_len(k: usize, n: usize) -> usize {
-    k * n.div_ceil(NR) * NR
+/// A kernel family: its tile sizes, packing and macro-kernel (see `gemm_avx512.rs`,
+/// `gemm_avx2.rs`). Both sum over the same [`KC`]-deep blocks, so they give the same bits.
+pub trait Kernel: Copy + Send + Sync + 'static {
+    /// Rows of the microkernel.
+    const MR: usize;
+    /// Columns of the microkernel (the width of a packed B panel).
+    const NR: usize;
+    /// Rows of A packed at once (a multiple of `MR`).
+    const MC: usize;
+    /// # Safety
+    /// As `gemm_avx512::pack_a`, on a CPU with this family's instructions.
+    unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &mut [f32]);
+    /// # Safety
+    /// As `gemm_avx512::pack_b`, on a CPU with this family's instructions.
+    unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]);
+    /// # Safety
+    /// As `gemm_avx512::macro_kernel`, on a CPU with this family's instructions.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn macro_kernel(
+        i0: usize,
+        mc: usize,
+        n: usize,
+        kc: usize,
+        packed_a: &[f32],
+        direct_a: Option<(*const f32, usize)>,
+        packed_b: &[f32],
+        c: *mut f32,
+        alpha: f32,
+        beta: f32,
+    );
+}
+
+/// The 12×32 AVX-512 kernel (`gemm_avx512.rs`).
+#[derive(Clone, Copy, Debug)]
+pub struct Avx512;
+
+/// The 6×16 AVX2 + FMA kernel (`gemm_avx2.rs`).
+#[derive(Clone, Copy, Debug)]
+pub struct Avx2;
+
+impl Kernel for Avx512 {
+    const MR: usize = crate::gemm_avx512::MR;
+    const NR: usize = crate::gemm_avx512::NR;
+    const MC: usize = crate::gemm_avx512::MC;
+    unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &mut [f32]) {
+        crate::gemm_avx512::pack_a(a, i0, mc, p0, kc, dst)
+    }
+    unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
+        crate::gemm_avx512::pack_b(b, p0, kc, n, dst)
+    }
+    unsafe fn macro_kernel(
+        i0: usize,
+        mc: usize,
+        n: usize,
+        kc: usize,
+        packed_a: &[f32],
+        direct_a: Option<(*const f32, usize)>,
+        packed_b: &[f32],
+        c: *mut f32,
+        alpha: f32,
+        beta: f32,
+    ) {
+        crate::gemm_avx512::macro_kernel(
+            i0, mc, n, kc, packed_a, direct_a, packed_b, c, alpha, beta,
+        )
+    }
+}
+
+impl Kernel for Avx2 {
+    const MR: usize = crate::gemm_avx2::MR;
+    const NR: usize = crate::gemm_avx2::NR;
+    const MC: usize = crate::gemm_avx2::MC;
+    unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &mut [f32]) {
+        crate::gemm_avx2::pack_a(a, i0, mc, p0, kc, dst)
+    }
+    unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
+        crate::gemm_avx2::pack_b(b, p0, kc, n, dst)
+    }
+    unsafe fn macro_kernel(
+        i0: usize,
+        mc: usize,
+        n: usize,
+        kc: usize,
+        packed_a: &[f32],
+        direct_a: Option<(*const f32, usize)>,
+        packed_b: &[f32],
+        c: *mut f32,
+        alpha: f32,
+        beta: f32,
+    ) {
+        crate::gemm_avx2::macro_kernel(i0, mc, n, kc, packed_a, direct_a, packed_b, c, alpha, beta)
+    }
+}
+
+/// Floats needed to pack a whole `k × n` B (all depth blocks) for kernel family `K`.
+pub fn packed_b_len<K: Kernel>(k: usize, n: usize) -> usize {
+    k * n.div_ceil(K::NR) * K::NR
 }
 
 /// Packs every depth block of B; block `pc` starts at `pc·KC·npanels·NR`.
 ///
 /// # Safety
-/// `b` addresses a valid `k × n` matrix; `dst` holds [`packed_b_len`] floats.
-pub unsafe fn pack_all_b(b: Mat, k: usize, n: usize, dst: &mut [f32]) {
-    let w = n.div_ceil(NR) * NR;
+/// `b` addresses a valid `k × n` matrix; `dst` holds [`packed_b_len`] floats; the CPU has
+/// `K`'s instructions.
+pub unsafe fn pack_all_b<K: Kernel>(b: Mat, k: usize, n: usize, dst: &mut [f32]) {
+    let w = n.div_ceil(K::NR) * K::NR;
     let mut p0 = 0;
     while p0 < k {
         let kc = KC.min(k - p0);
-        pack_b(b, p0, kc, n, &mut dst[p0 * w..(p0 + kc) * w]);
+        K::pack_b(b, p0, kc, n, &mut dst[p0 * w..(p0 + kc) * w]);
         p0 += kc;
     }
 }
@@ -36,7 +131,7 @@ unsafe impl Send for AIn {}
 unsafe impl Sync for AIn {}
 
 #[allow(clippy::too_many_arguments)]
-unsafe fn rows(
+unsafe fn rows<K: Kernel>(
     r0: usize,
     r1: usize,
     k: usize,
@@ -48,7 +143,8 @@ unsafe fn rows(
     c: *mut f32,
     bufs: &mut Bufs,
 ) {
-    let w = n.div_ceil(NR) * NR;
+    let (mr, mcb) = (K::MR, K::MC);
+    let w = n.div_ceil(K::NR) * K::NR;
     let Bufs { a: abuf, b: bbuf } = bufs;
     let mut p0 = 0;
     while p0 < k {
@@ -57,9 +153,9 @@ unsafe fn rows(
         let bblock: &[f32] = match b {
             Right::Packed(pb) => &pb[p0 * w..(p0 + kc) * w],
             Right::PerBlock(bm) => {
-                grow(bbuf, kc * w);
-                pack_b(bm, p0, kc, n, &mut bbuf[..kc * w]);
-                &bbuf[..kc * w]
+                let panels = aligned(bbuf, kc * w);
+                K::pack_b(bm, p0, kc, n, panels);
+                panels
             }
         };
         if a.cs != 1 {
@@ -69,14 +165,14 @@ unsafe fn rows(
             // fast (a depth stride of a whole row).
             let mut b0 = r0;
             while b0 < r1 {
-                let b1 = r1.min(b0 + 4 * MC);
-                grow(abuf, (b1 - b0).div_ceil(MR) * MR * kc);
-                pack_a(a, b0, b1 - b0, p0, kc, abuf);
+                let b1 = r1.min(b0 + 4 * mcb);
+                grow(abuf, (b1 - b0).div_ceil(mr) * mr * kc);
+                K::pack_a(a, b0, b1 - b0, p0, kc, abuf);
                 let mut i0 = b0;
                 while i0 < b1 {
-                    let mc = MC.min(b1 - i0);
+                    let mc = mcb.min(b1 - i0);
                     let at = &abuf[(i0 - b0) * kc..];
-                    macro_kernel(i0, mc, n, kc, at, None, bblock, c, alpha, beta_eff);
+                    K::macro_kernel(i0, mc, n, kc, at, None, bblock, c, alpha, beta_eff);
                     i0 += mc;
                 }
                 b0 = b1;
@@ -85,14 +181,14 @@ unsafe fn rows(
             // Row-major A: read full row blocks in place, pack only a partial tail.
             let mut i0 = r0;
             while i0 < r1 {
-                let mc = MC.min(r1 - i0);
-                let full = mc / MR * MR;
+                let mc = mcb.min(r1 - i0);
+                let full = mc / mr * mr;
                 if full < mc {
-                    grow(abuf, MR * kc);
-                    pack_a(a, i0 + full, mc - full, p0, kc, abuf);
+                    grow(abuf, mr * kc);
+                    K::pack_a(a, i0 + full, mc - full, p0, kc, abuf);
                 }
                 let direct = Some((a.ptr.add(i0 * a.rs + p0), a.rs));
-                macro_kernel(i0, mc, n, kc, abuf, direct, bblock, c, alpha, beta_eff);
+                K::macro_kernel(i0, mc, n, kc, abuf, direct, bblock, c, alpha, beta_eff);
                 i0 += mc;
             }
         }
@@ -104,6 +200,16 @@ fn grow(v: &mut Vec<f32>, n: usize) {
     if v.len() < n {
         v.resize(n, 0.0);
     }
+}
+
+/// `len` floats of `v` (grown as needed) starting on a 64-byte boundary: the kernels load B
+/// panels a whole 32- or 64-byte vector at a time, and on a boundary none of those loads
+/// straddles two cache lines (the allocator only guarantees 16 bytes).
+pub fn aligned(v: &mut Vec<f32>, len: usize) -> &mut [f32] {
+    const LANES: usize = 64 / std::mem::size_of::<f32>();
+    grow(v, len + LANES - 1);
+    let off = v.as_ptr().align_offset(64).min(LANES - 1);
+    &mut v[off..off + len]
 }
 
 fn a_mat(m: usize, k: usize, a: &[f32], ta: Trans) -> Mat {
@@ -137,9 +243,10 @@ pub struct Bufs {
 /// Buffers of the threads [`run`] spawns, kept between calls (at most `threads() - 1`).
 static SPARE: std::sync::Mutex<Vec<Bufs>> = std::sync::Mutex::new(Vec::new());
 
-/// Single-threaded product.
+/// Single-threaded product on kernel family `K`, whose instructions the CPU must have (the
+/// callers check it once, `gemm::uses_avx512`, `gemm::uses_avx2`).
 #[allow(clippy::too_many_arguments)]
-pub fn run_single(
+pub fn run_single<K: Kernel>(
     m: usize,
     k: usize,
     n: usize,
@@ -153,14 +260,15 @@ pub fn run_single(
     let am = a_mat(m, k, a, ta);
     PACK_BUFS.with(|bufs| {
         let mut bufs = bufs.borrow_mut();
-        // SAFETY: AVX-512F was detected before packing; A covers m × k; C covers m × n.
-        unsafe { rows(0, m, k, n, alpha, am, b, beta, c.as_mut_ptr(), &mut bufs) };
+        // SAFETY: K's instructions were detected; A covers m × k; C covers m × n.
+        unsafe { rows::<K>(0, m, k, n, alpha, am, b, beta, c.as_mut_ptr(), &mut bufs) };
     });
 }
 
-/// Product split over row blocks of C when large enough to pay for a thread.
+/// Product on kernel family `K`, split over row blocks of C when large enough to pay for a
+/// thread.
 #[allow(clippy::too_many_arguments)]
-pub fn run(
+pub fn run<K: Kernel>(
     m: usize,
     k: usize,
     n: usize,
@@ -174,13 +282,13 @@ pub fn run(
     let t = threads();
     // ~8 MFLOP per extra thread at least: a spawn costs tens of microseconds.
     let worth = (m * n * k) as f64 >= 4.0e6 * t as f64;
-    if t == 1 || !worth || m < 2 * MR {
-        return run_single(m, k, n, alpha, a, ta, b, beta, c);
+    if t == 1 || !worth || m < 2 * K::MR {
+        return run_single::<K>(m, k, n, alpha, a, ta, b, beta, c);
     }
     let am = AIn(a_mat(m, k, a, ta));
     let cp = COut(c.as_mut_ptr());
     // Contiguous row ranges, multiples of MR.
-    let per = m.div_ceil(t).div_ceil(MR) * MR;
+    let per = m.div_ceil(t).div_ceil(K::MR) * K::MR;
     std::thread::scope(|s| {
         for ti in 1..t {
             let (r0, r1) = ((ti * per).min(m), ((ti + 1) * per).min(m));
@@ -195,8 +303,8 @@ pub fn run(
                     .lock()
                     .map_or(None, |mut v| v.pop())
                     .unwrap_or_default();
-                // SAFETY: AVX-512F detected; rows r0..r1 are written by this thread only.
-                unsafe { rows(r0, r1, k, n, alpha, am.0, b, beta, cp.0, &mut bufs) };
+                // SAFETY: K's instructions detected; rows r0..r1 are written by this thread only.
+                unsafe { rows::<K>(r0, r1, k, n, alpha, am.0, b, beta, cp.0, &mut bufs) };
                 if let Ok(mut v) = SPARE.lock() {
                     v.push(bufs);
                 }
@@ -206,7 +314,7 @@ pub fn run(
             let mut bufs = bufs.borrow_mut();
             let (am, cp) = (am, cp);
             // SAFETY: as above, rows 0..per belong to the calling thread.
-            unsafe { rows(0, per.min(m), k, n, alpha, am.0, b, beta, cp.0, &mut bufs) };
+            unsafe { rows::<K>(0, per.min(m), k, n, alpha, am.0, b, beta, cp.0, &mut bufs) };
         });
     });
 }

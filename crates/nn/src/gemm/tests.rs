@@ -1,4 +1,5 @@
 use super::*;
+use crate::params::ParamStore;
 
 fn naive(m: usize, k: usize, n: usize, a: &[f32], ta: Trans, b: &[f32], tb: Trans) -> Vec<f32> {
     let mut c = vec![0.0; m * n];
@@ -299,6 +300,200 @@ fn matrixmultiply_rows_have_the_same_bits_over_any_thread_count() {
                     .zip(&split)
                     .all(|(x, y)| x.to_bits() == y.to_bits());
                 assert!(same, "{m}x{k}x{n} {ta:?} {tb:?}: {threads} threads differ");
+            }
+        }
+    }
+}
+
+/// Whether this CPU runs the AVX2 + FMA kernel (`gemm_avx2`).
+#[cfg(target_arch = "x86_64")]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// The product on kernel family `K`, plain and with a prepacked B.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+fn on_kernel<K: avx::Kernel>(
+    family: Family,
+    (m, k, n): (usize, usize, usize),
+    alpha: f32,
+    a: &[f32],
+    ta: Trans,
+    b: &[f32],
+    tb: Trans,
+    beta: f32,
+    init: &[f32],
+) -> (Vec<f32>, Vec<f32>) {
+    let mut c = init.to_vec();
+    tiled::<K>(m, k, n, alpha, a, ta, b, tb, beta, &mut c);
+    let mut pb = PackedB::default();
+    pb.pack_for(family, k, n, b, tb);
+    let mut cp = init.to_vec();
+    sgemm_packed(m, alpha, a, ta, &pb, beta, &mut cp);
+    (c, cp)
+}
+
+fn same_bits(x: &[f32], y: &[f32]) -> bool {
+    x.len() == y.len() && x.iter().zip(y).all(|(a, b)| a.to_bits() == b.to_bits())
+}
+
+/// The AVX2 kernel (what CPUs without AVX-512 run) on shapes around its edges: rows across
+/// its 6-row tile, its 2- and 4-row tails and the 120-row block, columns across the 8- and
+/// 16-lane masks, depth across the 256-deep block; every transpose, β = 0 and β ≠ 0.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn the_avx2_kernel_matches_the_naive_product() {
+    if !has_avx2_fma() {
+        eprintln!("skipped: no AVX2 + FMA on this CPU");
+        return;
+    }
+    let shapes = [
+        (1, 1, 16),
+        (2, 5, 9),
+        (5, 7, 3),
+        (6, 256, 16),
+        (13, 9, 17),
+        (25, 257, 33),
+        (121, 300, 48),
+        (130, 64, 512),
+        (64, 520, 40),
+    ];
+    for &(m, k, n) in &shapes {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+        for ta in [Trans::No, Trans::Yes] {
+            for tb in [Trans::No, Trans::Yes] {
+                let want = naive(m, k, n, &a, ta, &b, tb);
+                for beta in [0.0f32, 0.5] {
+                    let init: Vec<f32> = (0..m * n).map(|i| (i % 5) as f32).collect();
+                    let start = if beta == 0.0 {
+                        vec![f32::NAN; m * n]
+                    } else {
+                        init.clone()
+                    };
+                    let (c, cp) = on_kernel::<avx::Avx2>(
+                        Family::Avx2,
+                        (m, k, n),
+                        1.5,
+                        &a,
+                        ta,
+                        &b,
+                        tb,
+                        beta,
+                        &start,
+                    );
+                    for i in 0..m * n {
+                        let w = 1.5 * want[i] + beta * init[i];
+                        assert!((c[i] - w).abs() < tol, "{m}x{k}x{n} {ta:?} {tb:?} {beta}");
+                        assert!((cp[i] - w).abs() < tol, "packed {m}x{k}x{n} {ta:?} {tb:?}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The AVX2 kernel computes every element as the AVX-512 kernel does (one FMA chain per
+/// 256-deep block, the same epilogue), so the two give the same bits, at any thread count.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn the_avx2_kernel_has_the_avx512_kernels_bits() {
+    if !(has_avx2_fma() && std::arch::is_x86_feature_detected!("avx512f")) {
+        eprintln!("skipped: this CPU lacks AVX-512F or AVX2 + FMA");
+        return;
+    }
+    for &(m, k, n) in &[
+        (7, 300, 20),
+        (37, 1200, 450),
+        (130, 512, 512),
+        (200, 2200, 47),
+    ] {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let init: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32 * 0.3 - 1.0).collect();
+        for (ta, tb) in [
+            (Trans::No, Trans::No),
+            (Trans::No, Trans::Yes),
+            (Trans::Yes, Trans::No),
+            (Trans::Yes, Trans::Yes),
+        ] {
+            for (alpha, beta) in [(1.0f32, 0.0f32), (1.0, 1.0), (1.5, 0.5)] {
+                let shape = (m, k, n);
+                let wide = on_kernel::<avx::Avx512>(
+                    Family::Avx512,
+                    shape,
+                    alpha,
+                    &a,
+                    ta,
+                    &b,
+                    tb,
+                    beta,
+                    &init,
+                );
+                for threads in [1, 2, 3] {
+                    let narrow = crate::gemm::with_threads(threads, || {
+                        on_kernel::<avx::Avx2>(
+                            Family::Avx2,
+                            shape,
+                            alpha,
+                            &a,
+                            ta,
+                            &b,
+                            tb,
+                            beta,
+                            &init,
+                        )
+                    });
+                    let what =
+                        format!("{m}x{k}x{n} {ta:?} {tb:?} α {alpha} β {beta}, {threads} threads");
+                    assert!(same_bits(&narrow.0, &wide.0), "{what}");
+                    assert!(same_bits(&narrow.1, &wide.1), "packed {what}");
+                }
+            }
+        }
+    }
+}
+
+/// With α = 1 and β ∈ {0, 1} (every product of the networks) the AVX2 kernel has the bits
+/// of matrixmultiply, which CPUs without AVX-512 ran before it: the same 256-deep blocks and
+/// FMA chains, so their training runs keep their numbers.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn the_avx2_kernel_has_matrixmultiplys_bits() {
+    if !has_avx2_fma() {
+        eprintln!("skipped: no AVX2 + FMA on this CPU");
+        return;
+    }
+    for &(m, k, n) in &[(16, 5, 16), (29, 700, 47), (128, 3264, 80), (130, 512, 512)] {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let init: Vec<f32> = (0..m * n).map(|i| (i % 7) as f32 * 0.3 - 1.0).collect();
+        for (ta, tb) in [
+            (Trans::No, Trans::No),
+            (Trans::No, Trans::Yes),
+            (Trans::Yes, Trans::No),
+            (Trans::Yes, Trans::Yes),
+        ] {
+            for beta in [0.0f32, 1.0] {
+                let (ours, _) = on_kernel::<avx::Avx2>(
+                    Family::Avx2,
+                    (m, k, n),
+                    1.0,
+                    &a,
+                    ta,
+                    &b,
+                    tb,
+                    beta,
+                    &init,
+                );
+                let mut theirs = init.clone();
+                mm_sgemm(m, k, n, 1.0, &a, ta, &b, tb, beta, &mut theirs);
+                assert!(
+                    same_bits(&ours, &theirs),
+                    "{m}x{k}x{n} {ta:?} {tb:?} β {beta}: bits differ from matrixmultiply"
+                );
             }
         }
     }
