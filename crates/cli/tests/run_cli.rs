@@ -400,3 +400,66 @@ fn provenance_progress_final_eval_and_eval_which() {
         stderr(&o)
     );
 }
+
+/// The same seed gives the same numbers on CPUs with AVX-512 and on those with AVX2 only: a
+/// short run forced onto the AVX2 kernels (`PGL_NN_SIMD=avx2`: the gates on 8 lanes, the
+/// 6×16 GEMM kernel, the narrow products' 16 partial sums in two registers) writes the
+/// checkpoint the AVX-512 kernels write, byte for byte.
+#[test]
+fn avx2_and_avx512_kernels_train_the_same_network() {
+    #[cfg(target_arch = "x86_64")]
+    let both = std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma");
+    #[cfg(not(target_arch = "x86_64"))]
+    let both = false;
+    if !both {
+        eprintln!("skipped: this CPU lacks AVX-512F or AVX2 + FMA, so it runs one of the two only");
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    // Layers of 32 and a 128-wide LSTM: products on the tiled kernels (n >= 16) and on the
+    // narrow ones (the 7 Q-values, the mixer's per-UAV weights), two UAVs, 40 updates.
+    let config = TINY
+        .replace("lstm_hidden = 8", "lstm_hidden = 32")
+        .replace("fc_hidden = 8", "fc_hidden = 32")
+        .replace("total_steps = 64", "total_steps = 160")
+        .replace("n_uavs = 1", "n_uavs = 2");
+    std::fs::write(dir.join("mid.toml"), config).unwrap();
+    let train = |out: &str, simd: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_pglqmix"))
+            .args(["train", "--config", "mid.toml", "--out", out, "--quiet"])
+            .current_dir(dir)
+            .env("PGL_NN_SIMD", simd)
+            .output()
+            .expect("the pglqmix binary runs");
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    train("wide", "avx512");
+    train("narrow", "avx2");
+    let meta = std::fs::read_to_string(dir.join("narrow/meta.json")).unwrap();
+    assert!(meta.contains("simd avx2, gemm avx2"), "{meta}");
+    for file in [
+        "model.safetensors",
+        "target.safetensors",
+        "acting.safetensors",
+    ] {
+        let read = |run: &str| std::fs::read(dir.join(run).join("checkpoints/last").join(file));
+        assert_eq!(
+            read("wide").unwrap(),
+            read("narrow").unwrap(),
+            "{file} differs"
+        );
+    }
+    let updates = |run: &str| {
+        let m = std::fs::read_to_string(dir.join(run).join("metrics.csv")).unwrap();
+        let last = m.lines().last().unwrap().to_string();
+        last.split(',').nth(2).unwrap().parse::<u64>().unwrap()
+    };
+    assert!(
+        updates("wide") >= 10,
+        "the run must learn: {} updates",
+        updates("wide")
+    );
+}

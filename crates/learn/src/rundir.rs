@@ -116,8 +116,9 @@ pub struct RunMeta {
     #[serde(default)]
     pub rustc: Option<String>,
     /// The numeric kernels the run used, e.g. `simd avx512, gemm avx512` (`PGL_NN_SIMD`,
-    /// `PGL_NN_GEMM`; docs/perf/nn.md): the same seed gives the same numbers only on the same
-    /// kernels (absent in run directories from before this field).
+    /// `PGL_NN_GEMM`; docs/perf/nn.md): the same seed gives the same numbers on the AVX-512
+    /// and AVX2 kernels, other numbers on the scalar ones or matrixmultiply (absent in run
+    /// directories from before this field).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kernels: Option<String>,
 }

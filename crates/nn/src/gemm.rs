@@ -8,15 +8,16 @@
 //! splits large products over row blocks of C on up to [`threads()`] threads; the weight
 //! gradients `Aᵀ·B` among them (k = T·B deep) pack A and each depth block of B on the thread
 //! that uses it. Narrow outputs `A·Wᵀ` with n < 16 (Q heads, mixer weights) run as vectorised
-//! dot products with AVX-512, and the weight gradients of such narrow layers (`Aᵀ·B` with
-//! m < 16) single-threaded in one streaming pass on every CPU. The remaining products (n < 16,
-//! and everything on CPUs without AVX2, or with `PGL_NN_GEMM=matrixmultiply`) use
-//! `matrixmultiply::sgemm` (without its own thread pool), split over row blocks of C on our
-//! threads the same way.
-//! All of them compute every output element as one k-ordered sum over the same 256-deep
-//! blocks and split work only over output blocks, so results are deterministic on a given
-//! machine and the same for every [`threads()`] value (tests/determinism.rs); our two kernels
-//! give each other's bits and, for α = 1 and β ∈ {0, 1}, matrixmultiply's (tested).
+//! dot products (sixteen partial sums, on AVX2 in two registers), and the weight gradients of
+//! such narrow layers (`Aᵀ·B` with m < 16) single-threaded in one streaming pass on every CPU.
+//! The remaining products (other narrow shapes, and everything on CPUs without AVX2, or with
+//! `PGL_NN_GEMM=matrixmultiply`) use `matrixmultiply::sgemm` (without its own thread pool),
+//! split over row blocks of C on our threads the same way.
+//! All of them compute every output element in one fixed order and split work only over
+//! output blocks, so results are deterministic on a given machine and the same for every
+//! [`threads()`] value (tests/determinism.rs). The AVX2 path computes every value in the
+//! AVX-512 path's order, so the two give the same bits (tested down to whole training runs);
+//! both kernels have matrixmultiply's bits for α = 1 and β ∈ {0, 1} (tested).
 //! Measurements behind the choices: docs/perf/nn.md.
 
 use std::cell::{Cell, RefCell};
@@ -185,19 +186,16 @@ pub fn sgemm(
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if n < 16 && ta == Trans::No && tb == Trans::Yes && uses_avx512() {
-        // SAFETY: AVX-512F detected; lengths asserted above (A is m×k, W is n×k, C is m×n).
+    if n < 16 && ta == Trans::No && tb == Trans::Yes && family() != Family::Matrixmultiply {
+        let (ap, wp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
+        // SAFETY: the family's instructions were detected; lengths asserted above (A is m×k,
+        // W is n×k, C is m×n).
         unsafe {
-            crate::gemm_avx512::narrow_abt(
-                m,
-                k,
-                n,
-                alpha,
-                a.as_ptr(),
-                b.as_ptr(),
-                beta,
-                c.as_mut_ptr(),
-            )
+            if uses_avx512() {
+                crate::gemm_avx512::narrow_abt(m, k, n, alpha, ap, wp, beta, cp)
+            } else {
+                crate::gemm_avx2::narrow_abt(m, k, n, alpha, ap, wp, beta, cp)
+            }
         };
         return;
     }

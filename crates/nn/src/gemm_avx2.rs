@@ -5,9 +5,11 @@
 //! has. Tiles of at most 2 or 4 rows run a 2- or 4-row kernel.
 //!
 //! Every output element is the sum the AVX-512 kernel computes: one FMA chain over k per
-//! 256-deep block ([`crate::gemm_avx512::KC`]), then `C ← α·acc + β·C` in the same order. So the two kernels give
-//! the same bits, and both those of matrixmultiply's kernels, which sum over the same blocks
-//! (tested in `gemm/tests.rs`).
+//! 256-deep block ([`crate::gemm_avx512::KC`]), then `C ← α·acc + β·C` in the same order. So
+//! the two kernels give the same bits, and both those of matrixmultiply's kernels, which sum
+//! over the same blocks (tested in `gemm/tests.rs`). The narrow products `A·Wᵀ` (n < 16,
+//! [`narrow_abt`]) keep the AVX-512 dot product's sixteen partial sums and reduction, so a CPU
+//! with AVX2 only trains the same network as one with AVX-512.
 //!
 //! Only compiled for x86-64 and only called after AVX2 and FMA were detected.
 
@@ -287,6 +289,65 @@ pub unsafe fn macro_kernel(
                     kernel(kc, ap, MR, bp, cp, n, mr, nr, alpha, beta)
                 }
             }
+        }
+    }
+}
+
+/// The sum of the 8 lanes of `v`: lanes `j + (j + 4)`, then `l + (l + 2)`, then the last two.
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn hsum8(v: __m256) -> f32 {
+    let s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+    let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+    _mm_cvtss_f32(_mm_add_ss(s2, _mm_movehdup_ps(s2)))
+}
+
+/// Narrow outputs `C[m, n] = alpha · A[m, k] · Wᵀ + beta · C` (n < 16) as one dot product per
+/// element, with the lanes of the AVX-512 kernel's dot product
+/// ([`crate::gemm_avx512::narrow_abt`]): sixteen partial sums over k (here two ymm registers
+/// of eight), then the same reduction. So the two give the same bits, and CPUs with AVX2 only
+/// the same numbers as those with AVX-512.
+///
+/// # Safety
+/// AVX2 and FMA available; `a` holds `m·k`, `w` holds `n·k` and `c` holds `m·n` floats.
+#[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn narrow_abt(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    w: *const f32,
+    beta: f32,
+    c: *mut f32,
+) {
+    let full = k / 16 * 16;
+    let rest = k - full;
+    let (m0, m1) = (lanes(rest), lanes(rest.saturating_sub(8)));
+    for i in 0..m {
+        let ar = a.add(i * k);
+        for j in 0..n {
+            let wr = w.add(j * k);
+            let (mut lo, mut hi) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+            let mut p = 0;
+            while p < full {
+                lo = _mm256_fmadd_ps(_mm256_loadu_ps(ar.add(p)), _mm256_loadu_ps(wr.add(p)), lo);
+                let (x, y) = (ar.add(p + 8), wr.add(p + 8));
+                hi = _mm256_fmadd_ps(_mm256_loadu_ps(x), _mm256_loadu_ps(y), hi);
+                p += 16;
+            }
+            if rest != 0 {
+                // Both halves take the tail step, as all sixteen lanes do on AVX-512 (lanes
+                // past k read as zeros); the pointers past the row are never dereferenced.
+                let (x, y) = (ar.add(full), wr.add(full));
+                lo = _mm256_fmadd_ps(_mm256_maskload_ps(x, m0), _mm256_maskload_ps(y, m0), lo);
+                let (x, y) = (x.wrapping_add(8), y.wrapping_add(8));
+                hi = _mm256_fmadd_ps(_mm256_maskload_ps(x, m1), _mm256_maskload_ps(y, m1), hi);
+            }
+            let dot = alpha * hsum8(_mm256_add_ps(lo, hi));
+            let cp = c.add(i * n + j);
+            *cp = if beta == 0.0 { dot } else { dot + beta * *cp };
         }
     }
 }

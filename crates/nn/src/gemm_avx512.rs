@@ -346,9 +346,20 @@ pub unsafe fn narrow_abt(
                 let y = _mm512_maskz_loadu_ps(tail, wr.add(full));
                 acc = _mm512_fmadd_ps(x, y, acc);
             }
-            let dot = alpha * _mm512_reduce_add_ps(acc);
+            let dot = alpha * hsum(acc);
             let cp = c.add(i * n + j);
             *cp = if beta == 0.0 { dot } else { dot + beta * *cp };
         }
     }
+}
+
+/// The sum of the 16 lanes of `v` in a fixed halving order: lanes `i + (i + 8)`, then the
+/// eight partial sums as [`crate::gemm_avx2::hsum8`] adds them (the order LLVM gave
+/// `_mm512_reduce_add_ps`, written out so that the AVX2 kernel can follow it).
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn hsum(v: __m512) -> f32 {
+    let lo = _mm512_castps512_ps256(v);
+    let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v)));
+    crate::gemm_avx2::hsum8(_mm256_add_ps(lo, hi))
 }

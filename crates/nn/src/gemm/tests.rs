@@ -498,3 +498,68 @@ fn the_avx2_kernel_has_matrixmultiplys_bits() {
         }
     }
 }
+
+/// The narrow products `A·Wᵀ` (n < 16: Q heads, mixer weights) on AVX2 have the lanes and
+/// the reduction of the AVX-512 dot products, so their bits; both match the naive product.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn narrow_products_have_the_same_bits_on_avx2_and_avx512() {
+    if !has_avx2_fma() {
+        eprintln!("skipped: no AVX2 + FMA on this CPU");
+        return;
+    }
+    let wide = std::arch::is_x86_feature_detected!("avx512f");
+    for &m in &[1usize, 5, 33] {
+        for &k in &[1usize, 7, 8, 9, 16, 17, 23, 40, 128, 300] {
+            for &n in &[1usize, 3, 7, 15] {
+                let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+                let w: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.11).cos()).collect();
+                let init: Vec<f32> = (0..m * n).map(|i| (i % 5) as f32 - 2.0).collect();
+                let want = naive(m, k, n, &a, Trans::No, &w, Trans::Yes);
+                for (alpha, beta) in [(1.0f32, 0.0f32), (1.0, 1.0), (1.5, 0.5)] {
+                    let mut narrow = init.clone();
+                    let (ap, wp) = (a.as_ptr(), w.as_ptr());
+                    // SAFETY: AVX2 + FMA detected; A is m×k, W is n×k, C is m×n.
+                    unsafe {
+                        crate::gemm_avx2::narrow_abt(
+                            m,
+                            k,
+                            n,
+                            alpha,
+                            ap,
+                            wp,
+                            beta,
+                            narrow.as_mut_ptr(),
+                        )
+                    };
+                    let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+                    for i in 0..m * n {
+                        let x = alpha * want[i] + beta * init[i];
+                        assert!(
+                            (narrow[i] - x).abs() < tol,
+                            "{m}x{k}x{n}: {} vs {x}",
+                            narrow[i]
+                        );
+                    }
+                    if wide {
+                        let mut c512 = init.clone();
+                        // SAFETY: AVX-512F detected; the same lengths.
+                        unsafe {
+                            crate::gemm_avx512::narrow_abt(
+                                m,
+                                k,
+                                n,
+                                alpha,
+                                ap,
+                                wp,
+                                beta,
+                                c512.as_mut_ptr(),
+                            )
+                        };
+                        assert!(same_bits(&narrow, &c512), "{m}x{k}x{n} α {alpha} β {beta}");
+                    }
+                }
+            }
+        }
+    }
+}
