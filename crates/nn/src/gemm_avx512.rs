@@ -14,6 +14,8 @@
 
 use std::arch::x86_64::*;
 
+mod direct;
+
 /// Rows of the microkernel.
 pub const MR: usize = 12;
 /// Columns of the microkernel (two zmm registers).
@@ -211,17 +213,7 @@ pub unsafe fn kernel_direct(
     alpha: f32,
     beta: f32,
 ) {
-    let mut acc = [[_mm512_setzero_ps(); 2]; MR];
-    let rows: [*const f32; MR] = std::array::from_fn(|i| a.add(i * rsa));
-    for p in 0..kc {
-        let b0 = _mm512_loadu_ps(b.add(p * NR));
-        let b1 = _mm512_loadu_ps(b.add(p * NR + 16));
-        for (row, ptr) in acc.iter_mut().zip(&rows) {
-            let av = _mm512_set1_ps(*ptr.add(p));
-            row[0] = _mm512_fmadd_ps(av, b0, row[0]);
-            row[1] = _mm512_fmadd_ps(av, b1, row[1]);
-        }
-    }
+    let acc = direct::accumulate(kc, a, rsa, b);
     store(&acc, c, rsc, MR, nr, alpha, beta);
 }
 

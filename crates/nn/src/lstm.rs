@@ -124,30 +124,45 @@ pub(crate) fn accumulate_cell_grads(
 ) {
     let [weight_ih, weight_hh, bias_ih, bias_hh] = ids;
     let n = dx_gates.len() / g;
-    sgemm(
-        g,
-        n,
-        input,
-        1.0,
-        dx_gates,
-        Trans::Yes,
-        x,
-        Trans::No,
-        1.0,
-        ps.grad_mut(weight_ih),
-    );
-    sgemm(
-        g,
-        n,
-        hidden,
-        1.0,
-        dh_gates,
-        Trans::Yes,
-        h_prev,
-        Trans::No,
-        1.0,
-        ps.grad_mut(weight_hh),
-    );
+    let (d_ih, d_hh) = ps.two_grads_mut(weight_ih, weight_hh);
+    let mut w_ih = || {
+        sgemm(
+            g,
+            n,
+            input,
+            1.0,
+            dx_gates,
+            Trans::Yes,
+            x,
+            Trans::No,
+            1.0,
+            d_ih,
+        )
+    };
+    let mut w_hh = || {
+        sgemm(
+            g,
+            n,
+            hidden,
+            1.0,
+            dh_gates,
+            Trans::Yes,
+            h_prev,
+            Trans::No,
+            1.0,
+            d_hh,
+        )
+    };
+    // Products of about the same size (the agents' cells: input = hidden) run side by side,
+    // one thread each, instead of each split over the threads; a 4× larger one (the mixer's
+    // N·H inputs) would leave the other thread idle, so those run in turn. Same bits either
+    // way: no product depends on the thread count.
+    if input <= 2 * hidden && hidden <= 2 * input {
+        crate::par::join(w_ih, w_hh);
+    } else {
+        w_ih();
+        w_hh();
+    }
     add_column_sums(dx_gates, g, ps.grad_mut(bias_ih));
     let same_gates = std::ptr::eq(dx_gates, dh_gates);
     if same_gates && same_bits(ps.grad(bias_ih), ps.grad(bias_hh)) {

@@ -221,6 +221,23 @@ impl ParamStore {
         &mut self.grads[r]
     }
 
+    /// The gradients of two different parameters at once, mutable (for two products that
+    /// accumulate into them side by side). Panics when `a == b`.
+    pub fn two_grads_mut(&mut self, a: ParamId, b: ParamId) -> (&mut [f32], &mut [f32]) {
+        let (ra, rb) = (self.range(a), self.range(b));
+        assert!(
+            ra.end <= rb.start || rb.end <= ra.start,
+            "two_grads_mut: the same parameter twice"
+        );
+        if ra.start < rb.start {
+            let (lo, hi) = self.grads.split_at_mut(rb.start);
+            (&mut lo[ra], &mut hi[..rb.len()])
+        } else {
+            let (lo, hi) = self.grads.split_at_mut(ra.start);
+            (&mut hi[..ra.len()], &mut lo[rb])
+        }
+    }
+
     /// Copies the gradient of `from` onto that of `to` (same length; panics otherwise).
     pub fn copy_grad(&mut self, from: ParamId, to: ParamId) {
         let (rf, rt) = (self.range(from), self.range(to));
@@ -372,6 +389,26 @@ mod tests {
         ));
         assert!(matches!(ps.id("nope"), Err(NnError::MissingParam(_))));
         assert_eq!(ps.num_scalars(), 8);
+    }
+
+    #[test]
+    fn two_grads_are_each_parameters_own_in_either_order() {
+        let mut ps = store();
+        let (w, b) = (ps.id("a.weight").unwrap(), ps.id("a.bias").unwrap());
+        let (gw, gb) = ps.two_grads_mut(w, b);
+        assert_eq!((gw.len(), gb.len()), (6, 2));
+        gw.fill(1.0);
+        gb.fill(2.0);
+        let (gb, gw) = ps.two_grads_mut(b, w);
+        assert_eq!((gb.len(), gw.len()), (2, 6));
+        gb[1] += 1.0;
+        gw[0] += 1.0;
+        assert_eq!(ps.grad(w), &[2.0, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        assert_eq!(ps.grad(b), &[2.0, 3.0]);
+        let same = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            ps.two_grads_mut(w, w);
+        }));
+        assert!(same.is_err(), "the same parameter twice panics");
     }
 
     #[test]

@@ -320,31 +320,42 @@ impl ReferenceNet {
         let (b, t) = (batch.b, batch.t);
         let (bn, tb) = (b * n, t * b);
         let rows = t * bn;
-        // Target: T+1 steps, greedy Q, y = r + γ·Q_tot^target[1:].
-        self.forward(
-            target,
-            b,
-            t + 1,
-            &batch.obs,
-            None,
-            &mut ws.target,
-            &mut ws.argmax,
-        )?;
+        // Target: T+1 steps, greedy Q; online: T steps, chosen Q. The two passes share
+        // nothing, so with two threads they run side by side, one thread each
+        // ([`crate::par::join`]; the larger online pass on the calling thread): no split
+        // overheads, and the same numbers as in turn.
+        let obs_t = &batch.obs[..rows * od];
+        let (online_pass, target_pass) = crate::par::join(
+            || {
+                self.forward(
+                    online,
+                    b,
+                    t,
+                    obs_t,
+                    Some(&batch.actions),
+                    &mut ws.online,
+                    &mut Vec::new(),
+                )
+            },
+            || {
+                self.forward(
+                    target,
+                    b,
+                    t + 1,
+                    &batch.obs,
+                    None,
+                    &mut ws.target,
+                    &mut ws.argmax,
+                )
+            },
+        );
+        target_pass?;
+        online_pass?;
+        // y = r + γ·Q_tot^target[1:].
         grow(&mut ws.y, tb);
         for i in 0..tb {
             ws.y[i] = batch.rewards[i] + gamma * ws.target.qtot[b + i];
         }
-        // Online: T steps, chosen Q.
-        let obs_t = &batch.obs[..rows * od];
-        self.forward(
-            online,
-            b,
-            t,
-            obs_t,
-            Some(&batch.actions),
-            &mut ws.online,
-            &mut ws.argmax,
-        )?;
         grow(&mut ws.dqtot, tb);
         let pb = &ws.online;
         let loss = td_loss(

@@ -40,6 +40,10 @@ fn every_path_matches_naive_product() {
         (64, 520, 40),
         // A narrow weight gradient over a deep k (the single-threaded Aᵀ·B path).
         (7, 3001, 40),
+        // Depths of 4q + 3 and 256 + 4q + 2: the in-place AVX-512 kernel's depth loop runs
+        // four steps at a time, then the rest one by one.
+        (24, 11, 40),
+        (36, 262, 64),
     ];
     for &(m, k, n) in &shapes {
         let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
