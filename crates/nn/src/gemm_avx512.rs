@@ -196,7 +196,7 @@ unsafe fn kernel_rows<const R: usize>(
 /// The microkernel reading a full 12-row block of a row-major A in place (row stride `rsa`,
 /// unit depth stride) instead of a packed panel: for row-major A, packing is a scalar transpose
 /// that cost a quarter of the time on 128-wide outputs, while 12 contiguous row streams are
-/// easy for the prefetchers.
+/// easy for the prefetchers. The depth loop is in assembly (`gemm_avx512/direct.rs`).
 ///
 /// # Safety
 /// As [`kernel`], with `a` addressing 12 rows of `kc` floats at stride `rsa`.

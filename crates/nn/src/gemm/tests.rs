@@ -362,6 +362,9 @@ fn the_avx2_kernel_matches_the_naive_product() {
         (121, 300, 48),
         (130, 64, 512),
         (64, 520, 40),
+        // Depths of 4q + 3 and 256 + 4q + 2, as in the AVX-512 test.
+        (12, 11, 24),
+        (18, 262, 32),
     ];
     for &(m, k, n) in &shapes {
         let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
