@@ -6,8 +6,9 @@
   C  POGEMA (pogema_v0, 20 × 20, 4 agents), one env
   D  (context) B with the prior's re-planning off (prior.replan_off_path and replan_when_lost
      false): what the re-plans of a random walk cost
-  E  (context) B with the training pool's fresh instances made inline in the stepping thread
-     (PGL_ENV_PREFETCH=0) instead of ahead on worker threads (the default on 2+ CPUs)
+  E  (context) B stepped on one thread (PGL_ENV_THREADS=1), its pool's fresh instances made
+     ahead on two worker threads (PGL_ENV_PREFETCH=2), instead of the default on 2+ CPUs: a
+     stepping helper that shares each step and makes the fresh instances between steps
 
 Every loop includes drawing its random actions (A, B, D: uniformly among the available
 actions, from the action mask; C: uniformly among POGEMA's 5 actions) and resetting ended
@@ -55,20 +56,20 @@ def parallel_loop(seed: int):
     return run
 
 
-def vec_loop(seed: int, config=None, prefetch: str | None = None):
+def vec_loop(seed: int, config=None, env_vars: dict | None = None):
     import pglqmix_env as pe
 
-    # The pool's worker threads are read from the environment when the VecEnv is made.
-    saved = os.environ.get("PGL_ENV_PREFETCH")
-    if prefetch is not None:
-        os.environ["PGL_ENV_PREFETCH"] = prefetch
+    # The stepping and pool threads are read from the environment when the VecEnv is made.
+    saved = {k: os.environ.get(k) for k in env_vars or {}}
+    os.environ.update(env_vars or {})
     try:
         env = pe.VecEnv(128, grid=20, n_uavs=4, seed=seed, config=config)
     finally:
-        if saved is None:
-            os.environ.pop("PGL_ENV_PREFETCH", None)
-        else:
-            os.environ["PGL_ENV_PREFETCH"] = saved
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     rng = np.random.default_rng(seed)
     per_step = env.num_envs * env.n_agents
 
@@ -143,7 +144,8 @@ def main() -> None:
     if not args.no_context:
         off = {"prior": {"replan_off_path": False, "replan_when_lost": False}}
         loops["D VecEnv B=128, no re-planning"] = vec_loop(args.seed, off)
-        loops["E VecEnv B=128, pool inline"] = vec_loop(args.seed, prefetch="0")
+        one = {"PGL_ENV_THREADS": "1", "PGL_ENV_PREFETCH": "2"}
+        loops["E VecEnv B=128, one thread"] = vec_loop(args.seed, env_vars=one)
     load_before = os.getloadavg()
     steps = {name: calibrate(run, args.seconds) for name, run in loops.items()}
     wall = {name: [] for name in loops}

@@ -4,6 +4,7 @@ observations, masks, determinism."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import pglqmix_env as pe
 
@@ -107,21 +108,28 @@ def test_actions_in_any_integer_dtype_and_order():
         np.testing.assert_array_equal(v.obs, ref.obs)
 
 
-def test_a_forked_child_steps_like_its_parent():
-    # The pool's fresh instances are made on worker threads, which a fork does not copy: the
-    # child makes them inline, the same ones, and neither process hangs.
+@pytest.mark.parametrize("n_envs, env_vars", [
+    (4, {"PGL_ENV_PREFETCH": "2"}),
+    (64, {"PGL_ENV_THREADS": "2"}),
+])
+def test_a_forked_child_steps_like_its_parent(n_envs, env_vars):
+    # The pool's fresh instances are made on worker threads (4 environments: two workers) or by
+    # the stepping helper, which also shares each step (64 environments on two threads); a fork
+    # copies neither thread: the child steps alone and makes the instances inline, the same
+    # ones, and neither process hangs.
     import os
     import time
 
-    saved = os.environ.get("PGL_ENV_PREFETCH")
-    os.environ["PGL_ENV_PREFETCH"] = "2"
+    saved = {k: os.environ.get(k) for k in env_vars}
+    os.environ.update(env_vars)
     try:
-        v = pe.VecEnv(4, seed=3, config={"train_pool_refresh_steps": 4, "train_pool_size": 4})
+        v = pe.VecEnv(n_envs, seed=3, config={"train_pool_refresh_steps": 4, "train_pool_size": 4})
     finally:
-        if saved is None:
-            os.environ.pop("PGL_ENV_PREFETCH")
-        else:
-            os.environ["PGL_ENV_PREFETCH"] = saved
+        for k, old in saved.items():
+            if old is None:
+                os.environ.pop(k)
+            else:
+                os.environ[k] = old
     rng = np.random.default_rng(1)
     for _ in range(5):
         v.step(v.random_actions(rng))
@@ -129,7 +137,7 @@ def test_a_forked_child_steps_like_its_parent():
     def walk() -> float:
         r = np.random.default_rng(2)
         total = 0.0
-        for _ in range(60):  # 240 env steps: 60 fresh instances
+        for _ in range(60):  # 60 · n_envs env steps: a fresh instance every 4
             v.step(v.random_actions(r))
             total += float(v.obs.sum()) + float(v.reward.sum())
         return total
@@ -152,4 +160,4 @@ def test_a_forked_child_steps_like_its_parent():
     theirs = float(os.read(read, 64).decode())
     os.close(read)
     assert theirs == mine
-    del v  # the parent's workers stop and join
+    del v  # the parent's threads stop and join

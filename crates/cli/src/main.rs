@@ -59,7 +59,8 @@ fn main() -> ExitCode {
     let env_checks = [
         pgl_nn::simd::check_env().map(|_| ()),
         pgl_nn::gemm::check_threads_env(),
-        pgl_env::prefetch_workers()
+        pgl_env::step_threads()
+            .and_then(pgl_env::prefetch_workers)
             .map(|_| ())
             .map_err(|e| e.to_string()),
     ];

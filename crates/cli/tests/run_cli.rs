@@ -190,8 +190,9 @@ fn a_run_without_checkpoint_restarts_and_a_failed_start_leaves_nothing() {
     );
 }
 
-/// A bad `PGL_ENV_PREFETCH` (the pool's worker threads) or `PGL_NN_THREADS` fails at once,
-/// naming the variable and its value, and leaves no run directory; `0` (inline) runs.
+/// A bad `PGL_ENV_PREFETCH` (the pool's worker threads), `PGL_ENV_THREADS` (the threads that
+/// step a batch) or `PGL_NN_THREADS` fails at once, naming the variable and its value, and
+/// leaves no run directory; `0` (inline) and one stepping thread run.
 #[test]
 fn bad_thread_variables_fail_fast_and_leave_nothing() {
     let tmp = tempfile::tempdir().unwrap();
@@ -211,17 +212,25 @@ fn bad_thread_variables_fail_fast_and_leave_nothing() {
         !dir.join("bad").exists(),
         "a failed start must leave nothing"
     );
-    for value in ["0", "-1", "1.5"] {
-        let o = train("bad", "PGL_NN_THREADS", value);
-        assert_error(&o, &["PGL_NN_THREADS", value, ">= 1"]);
-        assert!(
-            !dir.join("bad").exists(),
-            "a failed start must leave nothing"
-        );
+    for (var, values, allowed) in [
+        ("PGL_ENV_THREADS", ["0", "3", "two"], "must be 1 or 2"),
+        ("PGL_NN_THREADS", ["0", "-1", "1.5"], ">= 1"),
+    ] {
+        for value in values {
+            let o = train("bad", var, value);
+            assert_error(&o, &[var, value, allowed]);
+            assert!(
+                !dir.join("bad").exists(),
+                "a failed start must leave nothing"
+            );
+        }
     }
     let o = train("inline", "PGL_ENV_PREFETCH", "0");
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(metrics_steps(&dir.join("inline")), [16, 32, 48, 64]);
+    let o = train("one", "PGL_ENV_THREADS", "1");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(metrics_steps(&dir.join("one")), [16, 32, 48, 64]);
 }
 
 /// Item 8: 500 UAVs on 20³ fail at once with the memory estimate.

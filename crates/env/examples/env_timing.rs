@@ -6,15 +6,20 @@
 //! contention with the neighbours).
 //!
 //! Run: `cargo run --release -p pgl-env --example env_timing [FILTER]`: only the lines whose
-//! name contains FILTER when given (e.g. `guided 40`). The training pool's fresh instances are
-//! made on `PGL_ENV_PREFETCH` worker threads (default 2 on two or more CPUs; 0 makes them
-//! inline); CPU time counts every thread of the process.
+//! name contains FILTER when given (e.g. `guided 40`). The batches of 128 step on
+//! `PGL_ENV_THREADS` threads (default 2 on two or more CPUs: a helper shares each step and makes
+//! the training pool's fresh instances between steps; with 1 they are made on
+//! `PGL_ENV_PREFETCH` worker threads, default 2, 0 = inline); CPU time counts every thread of
+//! the process.
 
 use std::time::Instant;
 
 use pgl_env::{make_instance, BatchEnv, DistanceField, EnvConfig, ReplanBy, WorldConfig};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+mod support;
+use support::{guided_actions, random_actions};
 
 /// Process user + system CPU time in seconds (Linux; `None` elsewhere).
 fn cpu_seconds() -> Option<f64> {
@@ -177,40 +182,4 @@ fn main() {
 enum Policy {
     Guided,
     Random,
-}
-
-/// The next node of each UAV's reference path with probability 0.9, else a random action.
-fn guided_actions(env: &BatchEnv, rng: &mut ChaCha8Rng, actions: &mut [u8]) {
-    let n = env.n_agents();
-    for (k, e) in env.envs().iter().enumerate() {
-        for (i, &p) in e.positions().iter().enumerate() {
-            let path = e.reference_path(i);
-            let j = path.iter().position(|&q| q == p);
-            let next = j.and_then(|j| path.get(j + 1)).copied().unwrap_or(p);
-            let a = pgl_env::Action::between(p, next).map_or(6, |a| a as u8);
-            actions[k * n + i] = if rng.gen_bool(0.9) {
-                a
-            } else {
-                rng.gen_range(0..7)
-            };
-        }
-    }
-}
-
-/// Uniformly among the available actions of each UAV (`avail`: `[B·N, 7]`, 1.0 = available).
-fn random_actions(avail: &[f32], rng: &mut ChaCha8Rng, actions: &mut [u8]) {
-    for (a, m) in actions.iter_mut().zip(avail.chunks_exact(7)) {
-        let count = m.iter().filter(|&&x| x > 0.5).count();
-        let mut r = rng.gen_range(0..count.max(1));
-        *a = 6;
-        for (k, &x) in m.iter().enumerate() {
-            if x > 0.5 {
-                if r == 0 {
-                    *a = k as u8;
-                    break;
-                }
-                r -= 1;
-            }
-        }
-    }
 }

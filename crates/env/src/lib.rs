@@ -36,7 +36,7 @@ pub mod world;
 
 pub use astar::{astar, astar_with, bfs_distances, AstarOptions, AstarSearcher};
 pub use atomic::write_atomic;
-pub use batch::{prefetch_workers, BatchEnv, PREFETCH_VAR};
+pub use batch::{prefetch_workers, step_threads, BatchEnv, PREFETCH_VAR, THREADS_VAR};
 pub use config::{
     EnvConfig, PriorConfig, ReplanBy, RewardConfig, ShapingAggregate, ShapingDistance,
 };

@@ -31,6 +31,10 @@
 //! new pool instances. A single-episode API (the Python binding's PettingZoo environment) needs
 //! this: its caller, not the step, decides when the next episode starts, and the last positions
 //! stay visible until then.
+//!
+//! A step runs its environments on the batch's threads (`batch/step.rs`: in parallel, then the
+//! pool draws in environment order, then the resets in parallel; `batch/crew.rs`: the calling
+//! thread and, from 32 environments, a helper). Nothing it returns depends on the thread count.
 
 use std::sync::Arc;
 
@@ -43,13 +47,18 @@ use crate::reward::N_TERMS;
 use crate::trajectory::EpisodeTrajectory;
 use crate::world::Instance;
 
+mod crew;
 mod pool;
 mod prefetch;
+mod step;
+pub use crew::{step_threads, THREADS_VAR};
 pub use prefetch::{prefetch_workers, PREFETCH_VAR};
 #[cfg(test)]
 mod tests;
 
+use crew::LazyCrew;
 use pool::TrainPool;
+use step::Scratch;
 
 /// B environments stepped together into flat buffers.
 #[derive(Clone, Debug)]
@@ -70,14 +79,23 @@ pub struct BatchEnv {
     final_state: Vec<f32>,
     final_avail: Vec<f32>,
     finished: Vec<EpisodeStats>,
+    /// The threads that step the batch ([`THREADS_VAR`]).
+    crew: LazyCrew,
+    /// Per-environment results of a step's parallel phase.
+    scratch: Scratch,
 }
 
 impl BatchEnv {
-    /// `n_envs` training environments, instances from the training stream of `seed`.
-    /// The pool's fresh instances are made ahead on `PGL_ENV_PREFETCH` worker threads (default
-    /// 2 where the process may use two or more CPUs; the instances do not depend on it).
+    /// `n_envs` training environments, instances from the training stream of `seed`. From 32
+    /// environments its steps run on [`THREADS_VAR`] threads (default 2 where the process may
+    /// use two or more CPUs), whose helper also makes the pool's fresh instances between
+    /// steps; on one thread they are made ahead on [`PREFETCH_VAR`] worker threads (default 2
+    /// where the process may use two or more CPUs). Nothing it returns depends on either.
     pub fn new_train(cfg: &EnvConfig, n_envs: usize, seed: u64) -> Result<Self, EnvError> {
-        Self::new_train_with(cfg, n_envs, seed, prefetch::prefetch_workers()?)
+        let threads = crew::threads_for(n_envs, step_threads()?);
+        let mut me = Self::new_train_with(cfg, n_envs, seed, prefetch::prefetch_workers(threads)?)?;
+        me.crew = LazyCrew::new(threads);
+        Ok(me)
     }
 
     fn new_train_with(
@@ -97,9 +115,11 @@ impl BatchEnv {
         Ok(Self::assemble(envs, Some(pool)))
     }
 
-    /// One evaluation environment per instance (in order), recording trajectories.
+    /// One evaluation environment per instance (in order), recording trajectories. It steps on
+    /// one thread unless [`THREADS_VAR`] says 2 (nothing it returns depends on it).
     pub fn new_eval(cfg: &EnvConfig, instances: Vec<Instance>) -> Result<Self, EnvError> {
         cfg.validate()?;
+        let threads = crew::threads_for(instances.len(), crew::eval_step_threads()?);
         let Some(first) = instances.first() else {
             return Err(EnvError::config(
                 "instances",
@@ -118,7 +138,9 @@ impl BatchEnv {
             .into_iter()
             .map(|i| Env::new(cfg, Arc::new(i), true))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self::assemble(envs, None))
+        let mut me = Self::assemble(envs, None);
+        me.crew = LazyCrew::new(threads);
+        Ok(me)
     }
 
     fn assemble(envs: Vec<Env>, pool: Option<TrainPool>) -> Self {
@@ -141,6 +163,8 @@ impl BatchEnv {
             final_state: vec![0.0; b * layout.state_dim],
             final_avail: vec![0.0; b * n * Action::COUNT],
             finished: Vec::new(),
+            crew: LazyCrew::new(1),
+            scratch: Scratch::new(b),
         };
         for k in 0..b {
             me.write_env(k);
@@ -200,73 +224,6 @@ impl BatchEnv {
     /// Whether an ended episode restarts in the same step (train mode with auto-reset on).
     pub fn auto_resets(&self) -> bool {
         self.auto_reset && self.pool.is_some()
-    }
-
-    /// Restarts every environment: train mode draws new instances, eval mode restarts the
-    /// same ones. Clears flags, rewards and finished-episode statistics.
-    pub fn reset(&mut self) -> Result<(), EnvError> {
-        for k in 0..self.envs.len() {
-            let inst = self.pool.as_mut().map(TrainPool::draw);
-            self.envs[k].reset(inst)?;
-            self.write_env(k);
-        }
-        self.reward.fill(0.0);
-        self.terms.fill(0.0);
-        self.terminated.fill(false);
-        self.truncated.fill(false);
-        self.finished.clear();
-        Ok(())
-    }
-
-    /// Steps every environment with `actions` `[B, N]` (action indices, [`Action`] order).
-    /// Finished UAVs ignore their action (they stay); a move the avail mask forbids is still
-    /// executed (and collides). Checks every action before changing anything.
-    pub fn step(&mut self, actions: &[u8]) -> Result<(), EnvError> {
-        let n = self.layout.n_agents;
-        if actions.len() != self.envs.len() * n {
-            return Err(EnvError::LengthMismatch {
-                what: "actions [B*N]",
-                expected: self.envs.len() * n,
-                got: actions.len(),
-            });
-        }
-        for (k, e) in self.envs.iter().enumerate() {
-            e.check_actions(&actions[k * n..(k + 1) * n], k)?;
-        }
-        let (od, sd) = (self.layout.obs_dim, self.layout.state_dim);
-        for k in 0..self.envs.len() {
-            if self.envs[k].is_done() {
-                // Eval mode, or train mode without auto-reset: nothing happens any more.
-                self.reward[k] = 0.0;
-                self.terms[k * N_TERMS..(k + 1) * N_TERMS].fill(0.0);
-                continue;
-            }
-            let info = self.envs[k].step(&actions[k * n..(k + 1) * n])?;
-            self.reward[k] = info.reward;
-            self.terms[k * N_TERMS..(k + 1) * N_TERMS].copy_from_slice(&info.terms.as_array());
-            self.terminated[k] = info.terminated;
-            self.truncated[k] = info.truncated;
-            let ended = info.terminated || info.truncated;
-            if ended {
-                self.finished.push(self.envs[k].stats(k));
-            }
-            if ended {
-                let e = &self.envs[k];
-                e.write_obs(&mut self.final_obs[k * n * od..(k + 1) * n * od]);
-                e.write_state(&mut self.final_state[k * sd..(k + 1) * sd]);
-                let na = n * Action::COUNT;
-                e.write_avail(&mut self.final_avail[k * na..(k + 1) * na]);
-                if let Some(pool) = self.pool.as_mut().filter(|_| self.auto_reset) {
-                    let inst = pool.draw();
-                    self.envs[k].reset(Some(inst))?;
-                }
-            }
-            self.write_env(k);
-        }
-        if let Some(pool) = &mut self.pool {
-            pool.tick(self.envs.len() as u64)?;
-        }
-        Ok(())
     }
 
     /// `[B, N, obs_dim]` observations (the prior block is absent when the prior is disabled).

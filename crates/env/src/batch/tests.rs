@@ -152,3 +152,106 @@ fn eval_mode_stays_done_and_records() {
     assert_eq!(tr[0].paths[0].len(), steps + 1);
     assert!(!b.all_done());
 }
+
+/// Everything a batch step returns, for comparing two batches step by step.
+fn outputs(b: &mut BatchEnv) -> (Vec<f32>, Vec<EpisodeStats>) {
+    let mut v = Vec::new();
+    v.extend_from_slice(b.obs());
+    v.extend_from_slice(b.state());
+    v.extend_from_slice(b.avail());
+    v.extend_from_slice(b.reward());
+    v.extend_from_slice(b.reward_terms());
+    let ended: Vec<bool> = (0..b.n_envs())
+        .map(|k| b.terminated()[k] || b.truncated()[k])
+        .collect();
+    v.extend(ended.iter().map(|&e| e as u8 as f32));
+    let (n, od, sd) = (b.n_agents(), b.obs_dim(), b.state_dim());
+    for (k, _) in ended.iter().enumerate().filter(|(_, &e)| e) {
+        v.extend_from_slice(&b.final_obs()[k * n * od..(k + 1) * n * od]);
+        v.extend_from_slice(&b.final_state()[k * sd..(k + 1) * sd]);
+        v.extend_from_slice(&b.final_avail()[k * n * 7..(k + 1) * n * 7]);
+    }
+    (v, b.drain_episodes())
+}
+
+#[test]
+fn two_threads_step_like_one() {
+    // 40 environments: chunks of one, both threads busy; random actions end episodes (and
+    // reset them from the pool) nearly every step, and the pool refreshes every 3 env steps.
+    let cfg = EnvConfig {
+        train_pool_refresh_steps: 3,
+        ..small_cfg()
+    };
+    let b_envs = 40;
+    let mut one = BatchEnv::new_train_with(&cfg, b_envs, 3, 0).unwrap();
+    one.set_step_threads(1);
+    let mut two = BatchEnv::new_train_with(&cfg, b_envs, 3, 0).unwrap();
+    two.set_step_threads(2);
+    assert_eq!((one.step_threads(), two.step_threads()), (1, 2));
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let na = b_envs * one.n_agents();
+    let mut ended = 0;
+    for t in 0..200 {
+        let a: Vec<u8> = (0..na).map(|_| rng.gen_range(0..7)).collect();
+        one.step(&a).unwrap();
+        two.step(&a).unwrap();
+        let (o1, o2) = (outputs(&mut one), outputs(&mut two));
+        ended += o1.1.len();
+        assert_eq!(o1, o2, "step {t}");
+        if t == 100 {
+            // Without auto-reset, then a full reset: the same draws.
+            one.set_auto_reset(false);
+            two.set_auto_reset(false);
+        }
+        if t == 120 {
+            one.reset().unwrap();
+            two.reset().unwrap();
+            one.set_auto_reset(true);
+            two.set_auto_reset(true);
+            assert_eq!(outputs(&mut one), outputs(&mut two), "after reset");
+        }
+    }
+    assert!(ended > 500, "episodes ended and reset: {ended}");
+    // The helper made the pool's fresh instances: the same stream, taken as far.
+    let taken = |b: &BatchEnv| b.pool.as_ref().unwrap().fresh.taken();
+    assert_eq!(taken(&one), taken(&two));
+    // A clone of a two-thread batch steps on threads of its own, like its original.
+    let mut c = two.clone();
+    assert_eq!(c.step_threads(), 2);
+    for _ in 0..20 {
+        let a: Vec<u8> = (0..na).map(|_| rng.gen_range(0..7)).collect();
+        two.step(&a).unwrap();
+        c.step(&a).unwrap();
+        assert_eq!(outputs(&mut two), outputs(&mut c));
+    }
+}
+
+#[test]
+fn two_threads_evaluate_like_one() {
+    let cfg = small_cfg();
+    let suite = Suite::new(10, 2, 40);
+    let mut one = BatchEnv::new_eval(&cfg, suite.instances().unwrap()).unwrap();
+    one.set_step_threads(1);
+    let mut two = BatchEnv::new_eval(&cfg, suite.instances().unwrap()).unwrap();
+    two.set_step_threads(2);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let na = 40 * one.n_agents();
+    while !one.all_done() {
+        let a: Vec<u8> = (0..na).map(|_| rng.gen_range(0..7)).collect();
+        one.step(&a).unwrap();
+        two.step(&a).unwrap();
+        assert_eq!(outputs(&mut one), outputs(&mut two));
+    }
+    assert!(two.all_done());
+    assert_eq!(one.trajectories(), two.trajectories());
+}
+
+#[test]
+fn small_batches_step_on_one_thread_unless_told() {
+    let cfg = small_cfg();
+    let b = BatchEnv::new_train(&cfg, 8, 1).unwrap();
+    assert_eq!(b.step_threads(), 1, "8 environments: no helper");
+    assert_eq!(crew::threads_for(31, 2), 1);
+    assert_eq!(crew::threads_for(32, 2), 2);
+    assert_eq!(crew::threads_for(128, 1), 1);
+}
