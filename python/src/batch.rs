@@ -9,7 +9,7 @@ use pgl_env::{Action, BatchEnv, EnvConfig, SuiteRef, TrajectoryFile, N_TERMS};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::actions::read_actions;
@@ -224,30 +224,18 @@ impl BatchCore {
 
     /// Uniformly random available actions `[B, N]` int64 for the current step: for each
     /// agent, the k-th of its available actions with k uniform, drawn from a ChaCha8 stream
-    /// seeded with `seed`. One pass over the masks, no NumPy temporaries.
+    /// seeded with `seed` (`pgl_env::random_available_actions`). No NumPy temporaries.
     fn random_actions<'py>(
         &self,
         py: Python<'py>,
         seed: u64,
     ) -> PyResult<Bound<'py, PyArray2<i64>>> {
-        let (b, n, na) = (self.batch.n_envs(), self.batch.n_agents(), Action::COUNT);
+        let (b, n) = (self.batch.n_envs(), self.batch.n_agents());
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let actions: Vec<i64> = self.batch.avail()[..b * n * na]
-            .chunks_exact(na)
-            .map(|row| {
-                let count = row.iter().filter(|&&a| a > 0.5).count();
-                // Every row allows at least "stay"; an empty one (never produced) stays.
-                if count == 0 {
-                    return Action::Stay.index() as i64;
-                }
-                let k = rng.gen_range(0..count);
-                row.iter()
-                    .enumerate()
-                    .filter(|(_, &a)| a > 0.5)
-                    .nth(k)
-                    .map_or(Action::Stay.index(), |(i, _)| i) as i64
-            })
-            .collect();
+        let mut drawn = vec![Action::Stay as u8; b * n];
+        let avail = &self.batch.avail()[..b * n * Action::COUNT];
+        pgl_env::random_available_actions(avail, &mut rng, &mut drawn);
+        let actions: Vec<i64> = drawn.into_iter().map(i64::from).collect();
         PyArray1::from_vec(py, actions).reshape([b, n])
     }
 

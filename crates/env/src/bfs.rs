@@ -113,6 +113,13 @@ impl BitRows {
         self.search_rows(nx, ny, start, dist);
     }
 
+    /// The search compiled without target features, whatever the CPU (for the tests: on a CPU
+    /// with AVX2, [`BitRows::search`] never takes it).
+    #[cfg(test)]
+    fn search_portable(&mut self, nx: usize, ny: usize, start: Pos, dist: &mut [u32]) {
+        self.search_rows(nx, ny, start, dist);
+    }
+
     /// The search itself (see the module documentation).
     #[inline(always)]
     fn search_rows(&mut self, nx: usize, ny: usize, start: Pos, dist: &mut [u32]) {
@@ -292,6 +299,12 @@ mod tests {
                     let want = bfs_distances(&g, start);
                     assert_eq!(fields.field(start), want, "{nx}x{ny}x{nz} at {density}");
                     assert_eq!(bfs_field(&g, start), want);
+                    // The portable search too, which a CPU with AVX2 never takes.
+                    if let (Some(b), true) = (fields.bits.as_mut(), g.is_free(start)) {
+                        let mut dist = vec![u32::MAX; d.len()];
+                        b.search_portable(d.nx, d.ny, start, &mut dist);
+                        assert_eq!(dist, want, "portable, {nx}x{ny}x{nz} at {density}");
+                    }
                 }
             }
         }

@@ -25,6 +25,7 @@ pub mod grid;
 pub mod obs;
 mod parked;
 pub mod prior;
+pub mod random_policy;
 mod ref_path;
 pub mod reward;
 mod right_of_way;
@@ -51,6 +52,7 @@ pub use grid::{Action, Dims, Grid, Pos};
 pub use obs::ObsLayout;
 pub use prior::omega;
 pub use rand_chacha::ChaCha8Rng;
+pub use random_policy::random_available_actions;
 pub use reward::{RewardTerms, N_TERMS, TERM_NAMES};
 pub use rules::{
     check_paths, check_positions, check_transition, invalid_moves, Collision, CollisionKind,

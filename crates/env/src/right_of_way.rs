@@ -16,11 +16,37 @@
 use crate::grid::Pos;
 
 /// Whether UAV `i` must keep out of voxel `v`: another UAV is in it, or a flying UAV (not
-/// `arrived`) of lower index is next to it.
+/// `arrived`) of lower index is next to it. The rule as stated, the reference of
+/// [`give_way_moves`], which the environment uses.
+#[cfg(test)]
 pub(crate) fn gives_way(pos: &[Pos], arrived: &[bool], i: usize, v: Pos) -> bool {
     pos.iter()
         .enumerate()
         .any(|(j, &q)| j != i && (q == v || (j < i && !arrived[j] && q.dist2(v) == 1)))
+}
+
+/// [`gives_way`] for the six moves of UAV `i` at once (flags in [`crate::Action::MOVES`]
+/// order), in one pass over the other UAVs: a UAV at offset `o` from `i` occupies the target
+/// voxel of move `m` when `o = m`, and is next to it when `o − m` is a unit step, so only UAVs
+/// within two moves of `i` can set a flag.
+pub(crate) fn give_way_moves(pos: &[Pos], arrived: &[bool], i: usize) -> [bool; 6] {
+    let p = pos[i];
+    let mut out = [false; 6];
+    for (j, &q) in pos.iter().enumerate() {
+        let o = [q.x - p.x, q.y - p.y, q.z - p.z];
+        if j == i || o[0].abs() + o[1].abs() + o[2].abs() > 2 {
+            continue;
+        }
+        let claims_neighbours = j < i && !arrived[j];
+        for (k, flag) in out.iter_mut().enumerate() {
+            // Move k: +1 or −1 (k even or odd) along axis k / 2.
+            let mut e = o;
+            e[k / 2] -= if k % 2 == 0 { 1 } else { -1 };
+            let n1 = e[0].abs() + e[1].abs() + e[2].abs();
+            *flag |= n1 == 0 || (claims_neighbours && n1 == 1);
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -36,7 +62,7 @@ mod tests {
     use crate::scenario::Scenario;
     use crate::world::Instance;
 
-    use super::gives_way;
+    use super::{give_way_moves, gives_way};
 
     #[test]
     fn the_lower_index_goes_first_and_no_one_enters_an_occupied_voxel() {
@@ -86,6 +112,20 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// The six flags of one pass equal the rule applied move by move, for crowds of up to
+        /// 12 UAVs in a 4³ box (so most are within two moves of each other), some parked.
+        #[test]
+        fn the_six_flags_are_the_rule_move_by_move(
+            cells in proptest::collection::vec((0i32..4, 0i32..4, 0i32..4, any::<bool>()), 1..12),
+        ) {
+            let pos: Vec<Pos> = cells.iter().map(|&(x, y, z, _)| Pos::new(x, y, z)).collect();
+            let arrived: Vec<bool> = cells.iter().map(|c| c.3).collect();
+            for i in 0..pos.len() {
+                let want = Action::MOVES.map(|m| gives_way(&pos, &arrived, i, pos[i].step(m)));
+                prop_assert_eq!(give_way_moves(&pos, &arrived, i), want);
+            }
+        }
 
         /// Crowds of 2 to 11 UAVs on a 5×5×2 grid acting at random among their available
         /// actions never meet in a voxel or swap.

@@ -22,20 +22,8 @@ pub fn guided_actions(env: &BatchEnv, rng: &mut ChaCha8Rng, actions: &mut [u8]) 
     }
 }
 
-/// Uniformly among the available actions of each UAV (`avail`: `[B·N, 7]`, 1.0 = available).
+/// Uniformly among the available actions of each UAV (`avail`: `[B·N, 7]`, 1.0 = available),
+/// as `pglqmix_env.VecEnv.random_actions` draws them.
 pub fn random_actions(avail: &[f32], rng: &mut ChaCha8Rng, actions: &mut [u8]) {
-    for (a, m) in actions.iter_mut().zip(avail.chunks_exact(7)) {
-        let count = m.iter().filter(|&&x| x > 0.5).count();
-        let mut r = rng.gen_range(0..count.max(1));
-        *a = 6;
-        for (k, &x) in m.iter().enumerate() {
-            if x > 0.5 {
-                if r == 0 {
-                    *a = k as u8;
-                    break;
-                }
-                r -= 1;
-            }
-        }
-    }
+    pgl_env::random_available_actions(avail, rng, actions);
 }

@@ -292,10 +292,9 @@ impl Env {
                 o[l.last_action + self.last_action[i] as usize] = 1.0;
             }
             if l.give_way_len > 0 && !self.arrived[i] {
-                for (k, m) in Action::MOVES.into_iter().enumerate() {
-                    if crate::right_of_way::gives_way(&self.pos, &self.arrived, i, p.step(m)) {
-                        o[l.give_way + k] = 1.0;
-                    }
+                let flags = crate::right_of_way::give_way_moves(&self.pos, &self.arrived, i);
+                for (k, f) in flags.into_iter().enumerate() {
+                    o[l.give_way + k] = f32::from(u8::from(f));
                 }
             }
             if l.prior_k > 0 {
@@ -392,8 +391,9 @@ impl Env {
                 }
             }
             if self.cfg.right_of_way {
-                for m in Action::MOVES {
-                    if crate::right_of_way::gives_way(&self.pos, &self.arrived, i, p.step(m)) {
+                let flags = crate::right_of_way::give_way_moves(&self.pos, &self.arrived, i);
+                for (m, f) in Action::MOVES.into_iter().zip(flags) {
+                    if f {
                         a[m.index()] = 0.0;
                     }
                 }
