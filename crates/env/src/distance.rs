@@ -166,31 +166,61 @@ fn slab_pass(
     for q in 0..n {
         let o = base + q * stride;
         let out = &mut sq[o..o + w];
-        out.copy_from_slice(&rows[q * w..(q + 1) * w]);
-        if boundary {
+        let own = &rows[q * w..(q + 1) * w];
+        // Each pass over the row also takes its new largest value, the stopping test's.
+        let mut top = if boundary {
             let b = (q + 1).min(n - q) as i32;
-            for v in out.iter_mut() {
-                *v = (*v).min(b * b);
-            }
-        }
-        let mut top = out.iter().copied().max().unwrap_or(0);
+            min_into(out, own, b * b)
+        } else {
+            out.copy_from_slice(own);
+            out.iter().copied().max().unwrap_or(0)
+        };
         let mut d = 1;
         while d < n && ((d * d) as i32) < top {
             let dd = (d * d) as i32;
-            if q >= d {
-                for (v, &f) in out.iter_mut().zip(&rows[(q - d) * w..(q - d + 1) * w]) {
-                    *v = (*v).min(f + dd);
-                }
-            }
-            if q + d < n {
-                for (v, &f) in out.iter_mut().zip(&rows[(q + d) * w..(q + d + 1) * w]) {
-                    *v = (*v).min(f + dd);
-                }
-            }
-            top = out.iter().copied().max().unwrap_or(0);
+            let row = |p: usize| &rows[p * w..(p + 1) * w];
+            top = match (q.checked_sub(d), (q + d < n).then_some(q + d)) {
+                (Some(lo), Some(hi)) => lower_by_two(out, row(lo), row(hi), dd),
+                (Some(p), None) | (None, Some(p)) => lower_by(out, row(p), dd),
+                // No row at distance d or beyond on either side.
+                (None, None) => break,
+            };
             d += 1;
         }
     }
+}
+
+/// `out[i] = min(src[i], cap)`; returns the largest result (0 for an empty row).
+#[inline]
+fn min_into(out: &mut [i32], src: &[i32], cap: i32) -> i32 {
+    let mut top = 0;
+    for (v, &f) in out.iter_mut().zip(src) {
+        *v = f.min(cap);
+        top = top.max(*v);
+    }
+    top
+}
+
+/// `out[i] = min(out[i], f[i] + dd)`; returns the largest result.
+#[inline]
+fn lower_by(out: &mut [i32], f: &[i32], dd: i32) -> i32 {
+    let mut top = 0;
+    for (v, &a) in out.iter_mut().zip(f) {
+        *v = (*v).min(a + dd);
+        top = top.max(*v);
+    }
+    top
+}
+
+/// `out[i] = min(out[i], a[i] + dd, b[i] + dd)`; returns the largest result.
+#[inline]
+fn lower_by_two(out: &mut [i32], a: &[i32], b: &[i32], dd: i32) -> i32 {
+    let mut top = 0;
+    for ((v, &x), &y) in out.iter_mut().zip(a).zip(b) {
+        *v = (*v).min(x.min(y) + dd);
+        top = top.max(*v);
+    }
+    top
 }
 
 /// Buffers of the 1D transform, reused across lines.
