@@ -37,7 +37,10 @@ AB="$ROOT/target/ab-env"
 OLD="$AB/old"
 if [ "$(cat "$OLD/.rev" 2>/dev/null)" != "$SHA" ]; then
     rm -rf "$OLD" && mkdir -p "$OLD"
-    git archive "$SHA" Cargo.toml crates/env | tar -x -C "$OLD"
+    # -m: the files get the time of extraction. `git archive` stamps them with the commit's
+    # time, and cargo rebuilds a path crate only when its sources are newer than the last
+    # build, so an older revision extracted after a newer one would silently reuse that build.
+    git archive "$SHA" Cargo.toml crates/env | tar -x -m -C "$OLD"
     sed -i 's/^name = "pgl-env"$/name = "pgl-env-old"/' "$OLD/crates/env/Cargo.toml"
     # Its own workspace of that one crate (the old root lists members not exported): every
     # `members` / `default-members` array, one line or several, becomes ["crates/env"].

@@ -181,7 +181,8 @@ fn slab_pass(
             let row = |p: usize| &rows[p * w..(p + 1) * w];
             top = match (q.checked_sub(d), (q + d < n).then_some(q + d)) {
                 (Some(lo), Some(hi)) => lower_by_two(out, row(lo), row(hi), dd),
-                (Some(p), None) | (None, Some(p)) => lower_by(out, row(p), dd),
+                // One side only: that row twice (the same minimum).
+                (Some(p), None) | (None, Some(p)) => lower_by_two(out, row(p), row(p), dd),
                 // No row at distance d or beyond on either side.
                 (None, None) => break,
             };
@@ -196,17 +197,6 @@ fn min_into(out: &mut [i32], src: &[i32], cap: i32) -> i32 {
     let mut top = 0;
     for (v, &f) in out.iter_mut().zip(src) {
         *v = f.min(cap);
-        top = top.max(*v);
-    }
-    top
-}
-
-/// `out[i] = min(out[i], f[i] + dd)`; returns the largest result.
-#[inline]
-fn lower_by(out: &mut [i32], f: &[i32], dd: i32) -> i32 {
-    let mut top = 0;
-    for (v, &a) in out.iter_mut().zip(f) {
-        *v = (*v).min(a + dd);
         top = top.max(*v);
     }
     top
