@@ -1,6 +1,8 @@
-//! The FMA peak of one core on the day's host: 16 independent chains of fused multiply-adds
-//! on registers only (no memory traffic), 512-bit and 256-bit, in GFLOP/s of the calling
-//! thread. It bounds what any f32 product can reach here; docs/perf/nn.md compares the update
+//! The FMA peak of one core on the day's host: independent chains of fused multiply-adds on
+//! registers only (no memory traffic), 16 of 512 bits and 12 of 256 bits, in GFLOP/s of the
+//! calling thread. (Without AVX-512 there are only 16 ymm registers: 16 chains of 256 bits plus
+//! the two operands spilled to the stack and read about half the peak; 12 chains still cover
+//! the FMA latency times the FMA ports of current x86 cores, 4 × 2.) It bounds what any f32 product can reach here; docs/perf/nn.md compares the update
 //! with it. Needs AVX-512F (and AVX2 + FMA for the second line); prints why not otherwise.
 //!
 //!   cargo run --release -p pgl-nn --example fma_peak [SECONDS]   (default 1 per width)
@@ -11,10 +13,16 @@ use std::time::Instant;
 mod chains {
     use std::arch::x86_64::*;
 
-    /// `iters` rounds of 16 independent 512-bit FMAs; returns a sum so nothing is elided.
+    /// Chains of the 256-bit line: 12 accumulators and the two operands fit the 16 ymm
+    /// registers that AVX2 code has.
+    pub const YMM_CHAINS: usize = 12;
+
+    /// `iters` rounds of 16 independent 512-bit FMAs; returns a sum so nothing is elided. Each
+    /// chain is `a = a·b + c` with `b < 1`, so it converges (to `c / (1 − b)`) and stays finite
+    /// however long it runs.
     #[target_feature(enable = "avx512f")]
     pub unsafe fn zmm(iters: u64) -> f32 {
-        let (b, c) = (_mm512_set1_ps(1.000_000_1), _mm512_set1_ps(1e-7));
+        let (b, c) = (_mm512_set1_ps(0.999_999_9), _mm512_set1_ps(1e-7));
         let mut acc: [__m512; 16] = std::array::from_fn(|i| _mm512_set1_ps(i as f32));
         for _ in 0..iters {
             for a in acc.iter_mut() {
@@ -24,11 +32,11 @@ mod chains {
         acc.iter().map(|&a| _mm512_reduce_add_ps(a)).sum()
     }
 
-    /// The same with 256-bit FMAs.
+    /// `iters` rounds of 12 independent 256-bit FMAs (`YMM_CHAINS`), all in registers.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn ymm(iters: u64) -> f32 {
-        let (b, c) = (_mm256_set1_ps(1.000_000_1), _mm256_set1_ps(1e-7));
-        let mut acc: [__m256; 16] = std::array::from_fn(|i| _mm256_set1_ps(i as f32));
+        let (b, c) = (_mm256_set1_ps(0.999_999_9), _mm256_set1_ps(1e-7));
+        let mut acc: [__m256; YMM_CHAINS] = std::array::from_fn(|i| _mm256_set1_ps(i as f32));
         for _ in 0..iters {
             for a in acc.iter_mut() {
                 *a = _mm256_fmadd_ps(*a, b, c);
@@ -79,8 +87,9 @@ fn main() {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: AVX2 and FMA detected.
-            let g = rate(secs, 16.0 * 16.0, |n| unsafe { chains::ymm(n) });
-            println!("256-bit FMA, 16 chains: {g:.1} GFLOP/s");
+            let flops = chains::YMM_CHAINS as f64 * 16.0;
+            let g = rate(secs, flops, |n| unsafe { chains::ymm(n) });
+            println!("256-bit FMA, {} chains: {g:.1} GFLOP/s", chains::YMM_CHAINS);
         } else {
             println!("256-bit FMA: skipped, this CPU has no AVX2 + FMA");
         }
