@@ -35,7 +35,9 @@ ROUNDS=${ROUNDS:-40}
 MS=${MS:-100}
 AB="$ROOT/target/ab-env"
 OLD="$AB/old"
-if [ "$(cat "$OLD/.rev" 2>/dev/null)" != "$SHA" ]; then
+# The marker `.export` (not the `.rev` of exports made before `tar -m`, whose builds may be
+# stale) names the revision exported.
+if [ "$(cat "$OLD/.export" 2>/dev/null)" != "$SHA" ]; then
     rm -rf "$OLD" && mkdir -p "$OLD"
     # -m: the files get the time of extraction. `git archive` stamps them with the commit's
     # time, and cargo rebuilds a path crate only when its sources are newer than the last
@@ -54,7 +56,7 @@ if [ "$(cat "$OLD/.rev" 2>/dev/null)" != "$SHA" ]; then
         }
         { print }
     ' "$OLD/Cargo.toml" > "$OLD/Cargo.toml.new" && mv "$OLD/Cargo.toml.new" "$OLD/Cargo.toml"
-    echo "$SHA" > "$OLD/.rev"
+    echo "$SHA" > "$OLD/.export"
 fi
 mkdir -p "$AB/crate/src"
 cp scripts/ab_env/main.rs "$AB/crate/src/main.rs"
