@@ -21,10 +21,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
+. scripts/ab_common.sh
 [ $# -ge 1 ] || { echo "usage: scripts/ab_env.sh OLD_REV [LINE...]" >&2; exit 2; }
 REV=$1; shift
-SHA=$(git rev-parse --verify --quiet "$REV^{commit}") || {
-    echo "OLD_REV: '$REV' is not a commit of this repository" >&2; exit 2; }
+SHA=$(old_commit "$REV") || exit 2
 LINES=("$@")
 [ ${#LINES[@]} -gt 0 ] || LINES=(random20 guided20 guided40 inst20 inst40)
 for l in "${LINES[@]}"; do
@@ -82,7 +82,7 @@ codegen-units = 4
 TOML
 cargo build --release --quiet --manifest-path "$AB/crate/Cargo.toml" --target-dir "$AB/target"
 echo "old: $REV ($SHA), new: the working tree of $(git rev-parse --short HEAD)"
-echo "host: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), flags: $(grep -m1 flags /proc/cpuinfo | tr ' ' '\n' | grep -E '^(avx2|fma|avx512[a-z0-9_]*|amx[a-z0-9_]*)$' | tr '\n' ' ')"
+host_line
 for l in "${LINES[@]}"; do
     "$AB/target/release/ab-env" "$l" "$ROUNDS" "$MS"
 done
