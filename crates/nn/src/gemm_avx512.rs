@@ -43,8 +43,11 @@ pub struct Mat {
 pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
     let panels = n.div_ceil(NR);
     if b.cs == 1 {
-        // Row-major B (the activations of a weight gradient, k deep): each depth's row is read
-        // once, contiguously, and dealt to the panels as masked 16-lane copies.
+        // Row-major B (the activations of a weight gradient, k deep): panel by panel, as masked
+        // 16-lane copies, so the stores run through one panel contiguously; the block's rows
+        // (kc·n floats) stay in cache for the panels after the first. Dealing each depth's row
+        // to all panels in turn wrote to `panels` places 32 KiB apart per depth, and the
+        // packing of B took about 1.5× as long against the kernel's (`wgrad_probe` profiles).
         assert!(dst.len() >= panels * NR * kc);
         let d = dst.as_mut_ptr();
         let mask = |cols: usize| -> __mmask16 {
@@ -54,15 +57,16 @@ pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
                 ((1u32 << cols) - 1) as u16
             }
         };
-        for p in 0..kc {
-            let src = b.ptr.add((p0 + p) * b.rs);
-            for jp in 0..panels {
-                let j0 = jp * NR;
-                let nr = NR.min(n - j0);
-                let (m0, m1) = (mask(nr), mask(nr.saturating_sub(16)));
-                let o = d.add(jp * NR * kc + p * NR);
-                _mm512_storeu_ps(o, _mm512_maskz_loadu_ps(m0, src.add(j0)));
-                _mm512_storeu_ps(o.add(16), _mm512_maskz_loadu_ps(m1, src.add(j0 + 16)));
+        for jp in 0..panels {
+            let j0 = jp * NR;
+            let nr = NR.min(n - j0);
+            let (m0, m1) = (mask(nr), mask(nr.saturating_sub(16)));
+            let out = d.add(jp * NR * kc);
+            for p in 0..kc {
+                let src = b.ptr.add((p0 + p) * b.rs + j0);
+                let o = out.add(p * NR);
+                _mm512_storeu_ps(o, _mm512_maskz_loadu_ps(m0, src));
+                _mm512_storeu_ps(o.add(16), _mm512_maskz_loadu_ps(m1, src.add(16)));
             }
         }
         return;
@@ -104,7 +108,30 @@ pub unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &m
         let last = mc - (panels - 1) * MR;
         let tail: __mmask16 = ((1u32 << last) - 1) as u16;
         let full: __mmask16 = ((1u32 << MR) - 1) as u16;
-        for p in 0..kc {
+        // Four depths at a time: their 4 × 12 values of a panel are 48 contiguous floats,
+        // written as three whole 16-lane stores (two-source permutes) instead of four masked
+        // 12-lane ones.
+        const _: () = assert!(MR == 12, "the permutes below deal 12-value panel rows");
+        let idx0 = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 16, 17, 18, 19);
+        let idx1 = _mm512_setr_epi32(4, 5, 6, 7, 8, 9, 10, 11, 16, 17, 18, 19, 20, 21, 22, 23);
+        let idx2 = _mm512_setr_epi32(8, 9, 10, 11, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27);
+        let quads = kc / 4 * 4;
+        for p in (0..quads).step_by(4) {
+            let src = a.ptr.add(i0 + (p0 + p) * a.cs);
+            for ip in 0..panels {
+                let m = if ip + 1 == panels { tail } else { full };
+                let s = src.add(ip * MR);
+                let v0 = _mm512_maskz_loadu_ps(m, s);
+                let v1 = _mm512_maskz_loadu_ps(m, s.add(a.cs));
+                let v2 = _mm512_maskz_loadu_ps(m, s.add(2 * a.cs));
+                let v3 = _mm512_maskz_loadu_ps(m, s.add(3 * a.cs));
+                let o = d.add(ip * MR * kc + p * MR);
+                _mm512_storeu_ps(o, _mm512_permutex2var_ps(v0, idx0, v1));
+                _mm512_storeu_ps(o.add(16), _mm512_permutex2var_ps(v1, idx1, v2));
+                _mm512_storeu_ps(o.add(32), _mm512_permutex2var_ps(v2, idx2, v3));
+            }
+        }
+        for p in quads..kc {
             let src = a.ptr.add(i0 + (p0 + p) * a.cs);
             for ip in 0..panels {
                 let m = if ip + 1 == panels { tail } else { full };

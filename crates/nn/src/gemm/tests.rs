@@ -92,10 +92,14 @@ fn weight_gradients_have_matrixmultiplys_bits() {
         eprintln!("skipped: no AVX-512 on this CPU, the weight gradients run matrixmultiply");
         return;
     }
-    // Row and column tails of every kind, one to many depth blocks.
+    // Row and column tails of every kind, one to many depth blocks; depths whose last block
+    // is not a multiple of four (the transposed A is packed four depths at a time, then the
+    // rest one by one).
     for &(m, k, n) in &[
         (16, 5, 16),
         (29, 700, 47),
+        (40, 515, 33),
+        (36, 258, 64),
         (128, 3264, 80),
         (512, 1100, 128),
     ] {
