@@ -91,6 +91,8 @@ pub unsafe fn pack_b(b: Mat, p0: usize, kc: usize, n: usize, dst: &mut [f32]) {
 }
 
 /// Packs rows `i0..i0+mc` × depth `p0..p0+kc` of A into `ceil(mc/MR)` micro-panels `[kc, MR]`.
+/// The last panel's rows past `mc` are zero, except for a row-major A, where they keep what
+/// `dst` held (no kernel stores them).
 ///
 /// # Safety
 /// AVX-512F available; `a` must address a valid matrix covering the block; `dst` must hold
@@ -137,6 +139,27 @@ pub unsafe fn pack_a(a: Mat, i0: usize, mc: usize, p0: usize, kc: usize, dst: &m
                 let m = if ip + 1 == panels { tail } else { full };
                 let v = _mm512_maskz_loadu_ps(m, src.add(ip * MR));
                 _mm512_mask_storeu_ps(d.add(ip * MR * kc + p * MR), full, v);
+            }
+        }
+        return;
+    }
+    if a.cs == 1 {
+        // Row-major A: only a row block's tail of fewer than MR rows is packed (`gemm/avx.rs`),
+        // on every depth block of every product whose row count is no multiple of MR (the
+        // per-step products of 16 episodes' 64 agent rows). Depth by depth, so the stores run
+        // through the panel in order. Rows `mr..MR` are left as they are: a tile's kernel
+        // stores only its `mr` rows, each from its own FMA chains, so what the rows below hold
+        // changes no stored bit (zeroing them one strided float at a time was a third of this
+        // packing's time in the default run's profile).
+        for ip in 0..panels {
+            let r0 = i0 + ip * MR;
+            let mr = MR.min(i0 + mc - r0);
+            let out = &mut dst[ip * MR * kc..(ip + 1) * MR * kc];
+            let src = a.ptr.add(r0 * a.rs + p0);
+            for p in 0..kc {
+                for i in 0..mr {
+                    out[p * MR + i] = *src.add(i * a.rs + p);
+                }
             }
         }
         return;

@@ -79,6 +79,51 @@ fn every_path_matches_naive_product() {
     }
 }
 
+/// A row-major A's packed tail keeps stale values in the panel rows below it (no kernel
+/// stores those rows): a product right after one that left NaN there (a tail of 11 rows) still
+/// matches the naive product in every element (a tail of one row, then of five, across the
+/// depth block), on the plain and the prepacked B.
+#[test]
+fn stale_rows_below_a_packed_tail_change_nothing() {
+    let (k, n) = (300, 40);
+    let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+    let mut pb = PackedB::default();
+    pb.pack(k, n, &b, Trans::No);
+    for m in [13, 17] {
+        let poison = vec![f32::NAN; 23 * k];
+        let mut c = vec![0.0; 23 * n];
+        sgemm(
+            23,
+            k,
+            n,
+            1.0,
+            &poison,
+            Trans::No,
+            &b,
+            Trans::No,
+            0.0,
+            &mut c,
+        );
+        sgemm_packed(23, 1.0, &poison, Trans::No, &pb, 0.0, &mut c);
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let want = naive(m, k, n, &a, Trans::No, &b, Trans::No);
+        let tol = 1e-5 * (k as f32).sqrt() * 4.0;
+        let mut c = vec![0.0; m * n];
+        sgemm(m, k, n, 1.0, &a, Trans::No, &b, Trans::No, 0.0, &mut c);
+        let mut cp = vec![0.0; m * n];
+        sgemm_packed(m, 1.0, &a, Trans::No, &pb, 0.0, &mut cp);
+        for i in 0..m * n {
+            assert!(
+                (c[i] - want[i]).abs() < tol,
+                "{m} rows: {} vs {}",
+                c[i],
+                want[i]
+            );
+            assert!((cp[i] - want[i]).abs() < tol, "packed, {m} rows: {}", cp[i]);
+        }
+    }
+}
+
 /// Each output row is the same k-ordered sum whether it is computed in a full 12-row tile
 /// or in a 4- or 8-row tail tile: the first rows of a product over 1..=25 rows have the
 /// bits of those rows in a product over 36 rows (row-major A read in place, its packed
